@@ -1,0 +1,32 @@
+# One stage per chapter notebook, then the report. A chapter stage is a copy of this block
+# with its name changed: deps are the notebook, the package and the chapter's parameters.
+stages:
+  ch7_wireframes:
+    cmd: semstruct run ch7_wireframes
+    deps:
+      - notebooks/ch7_wireframes.ipynb
+      - src/semstruct
+    params:
+      - profile
+      - profiles
+      - ch7_wireframes
+    outs:
+      - reports/ch7_wireframes/ch7_wireframes.ipynb
+      - reports/ch7_wireframes/ch7_wireframes.rrd
+      - reports/ch7_wireframes/figures
+      - reports/ch7_wireframes/tables
+      - reports/ch7_wireframes/claims.json
+      - reports/ch7_wireframes/run.json
+    metrics:
+      - reports/ch7_wireframes/metrics.json
+    plots:
+      - reports/ch7_wireframes/plots
+
+  report:
+    cmd: semstruct report
+    deps:
+      - src/semstruct/report
+      - reports/ch7_wireframes/claims.json
+      - reports/ch7_wireframes/run.json
+    outs:
+      - reports/README.md

@@ -1,0 +1,1 @@
+"""Statistical analyses of results (preference models, rank statistics)."""

@@ -1,0 +1,89 @@
+"""The chapters of the workspace: notebook, output folder and parameter schema of each.
+
+Adding a chapter means adding its parameter model and one :class:`Chapter` entry here, its
+notebook under ``notebooks/``, its section in ``params.yaml`` and its stage in ``dvc.yaml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class ChapterParams(BaseModel):
+    """Common base: unknown keys are errors, every chapter has a seed."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    seed: int = Field(0, ge=0, description="seed of every random draw in the chapter")
+
+
+CORRUPTION_NAMES = (
+    "delete_vertex",
+    "split_and_perturb_edges",
+    "split_and_drop_pieces",
+    "split_edges",
+    "remove_fraction",
+    "add_wrong_edges",
+    "duplicate_vertices",
+    "move_vertices",
+)
+
+
+class Ch7WireframesParams(ChapterParams):
+    """§7.2: wireframe metrics, their properties and their alignment with (simulated) raters."""
+
+    n_buildings: int = Field(24, ge=2, description="ground-truth buildings in the corrupted pool (Pool 3)")
+    corruptions: list[Literal[CORRUPTION_NAMES]] = Field(  # type: ignore[valid-type]
+        default_factory=lambda: list(CORRUPTION_NAMES), min_length=1
+    )
+    severities: list[Probability] = Field(default_factory=lambda: [0.25, 0.5, 1.0], min_length=1)
+    property_trials: int = Field(20, ge=1, description="random buildings per metric-property test")
+    smoothness_steps: int = Field(10, ge=3, description="increments of one vertex move in the smoothness test")
+    smoothness_step: float = Field(0.05, gt=0.0, le=1.0, description="metres per smoothness increment")
+    vert_thresh: float = Field(0.5, gt=0.0, description="corner match threshold, metres (HSS: 0.5)")
+    edge_thresh: float = Field(0.5, gt=0.0, description="edge Hausdorff match threshold, metres")
+    iou_radius: float = Field(0.5, gt=0.0, description="cylinder radius of edge IoU, metres (HSS: 0.5)")
+    sample_spacing: float = Field(0.1, gt=0.0, description="spacing of points sampled along edges, metres")
+    iou_method: Literal["points", "voxel", "mesh"] = "points"
+    n_raters: int = Field(12, ge=2, description="simulated raters (the expert panel is not available)")
+    triplets_per_rater: int = Field(150, ge=1)
+    rater_noise: float = Field(0.5, ge=0.0, description="std of a rater's perception noise, in quality units")
+    rater_bias: float = Field(0.3, ge=0.0, description="std of a rater's per-edit-type bias")
+    bt_reg: float = Field(0.01, ge=0.0, description="λ of Eq. (7.11)")
+    rankings_csv: str | None = Field(None, description="real triplet rankings (rater,item_a,item_b,item_c,ranking)")
+
+    @field_validator("rankings_csv")
+    @classmethod
+    def _csv_exists(cls, value: str | None) -> str | None:
+        if value is not None and not Path(value).is_file():
+            raise ValueError(f"file not found: {value}")
+        return value
+
+
+@dataclass(frozen=True)
+class Chapter:
+    """One chapter: its notebook and the schema of its ``params.yaml`` section."""
+
+    name: str
+    title: str
+    notebook: str
+    params_model: type[ChapterParams]
+
+
+CHAPTERS: dict[str, Chapter] = {
+    chapter.name: chapter
+    for chapter in (
+        Chapter(
+            name="ch7_wireframes",
+            title="§7.2 Aligning automated metrics with human experts for structured reconstruction",
+            notebook="notebooks/ch7_wireframes.ipynb",
+            params_model=Ch7WireframesParams,
+        ),
+    )
+}

@@ -1,0 +1,146 @@
+"""Loading and validating ``params.yaml``.
+
+The file has a ``profile`` (one of :data:`PROFILES`), a ``profiles`` table of per-chapter
+overrides, and one section per chapter. The parameters a chapter runs with are its section
+with the active profile's overrides laid on top. Everything is validated before anything
+runs: every profile's overrides of every chapter, not only the active one, so a broken
+``smoke`` table is caught on a ``default`` run too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from semstruct.chapters import CHAPTERS
+
+PROFILES = ("smoke", "default", "paper")
+
+
+class ParamsError(ValueError):
+    """``params.yaml`` is malformed: the message names the key path, the value and what is allowed."""
+
+
+def load_params_file(path: str | Path) -> dict[str, Any]:
+    """Read ``params.yaml`` into a dict, with a clear error for a missing or non-mapping file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ParamsError(f"{path}: parameter file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ParamsError(f"{path}: not valid YAML: {err}") from err
+    if not isinstance(raw, dict):
+        raise ParamsError(f"{path}: must be a mapping with 'profile', 'profiles' and chapter sections")
+    return raw
+
+
+def _format_value(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _check_profile(raw: dict[str, Any]) -> str:
+    profile = raw.get("profile", "default")
+    if profile not in PROFILES:
+        raise ParamsError(f"profile = {_format_value(profile)}: must be one of {', '.join(PROFILES)}")
+    return profile
+
+
+def _check_top_level(raw: dict[str, Any]) -> None:
+    allowed = {"profile", "profiles", *CHAPTERS}
+    for key in raw:
+        if key not in allowed:
+            raise ParamsError(
+                f"{key} = {_format_value(raw[key])}: unknown top-level key; "
+                f"allowed: {', '.join(sorted(allowed))}"
+            )
+    profiles = raw.get("profiles", {}) or {}
+    if not isinstance(profiles, dict):
+        raise ParamsError(f"profiles = {_format_value(profiles)}: must be a mapping of profile name to overrides")
+    for name, table in profiles.items():
+        if name not in PROFILES:
+            raise ParamsError(f"profiles.{name}: unknown profile; allowed: {', '.join(PROFILES)}")
+        table = table or {}
+        if not isinstance(table, dict):
+            raise ParamsError(f"profiles.{name} = {_format_value(table)}: must be a mapping of chapter to overrides")
+        for chapter, overrides in table.items():
+            if chapter not in CHAPTERS:
+                raise ParamsError(
+                    f"profiles.{name}.{chapter}: unknown chapter; allowed: {', '.join(sorted(CHAPTERS))}"
+                )
+            if not isinstance(overrides or {}, dict):
+                raise ParamsError(
+                    f"profiles.{name}.{chapter} = {_format_value(overrides)}: must be a mapping of parameter overrides"
+                )
+
+
+def _validate_section(chapter: str, base: dict[str, Any], overrides: dict[str, Any], profile: str) -> BaseModel:
+    """Validate one chapter section merged with one profile's overrides.
+
+    Error messages name the key where the user wrote it: ``profiles.<p>.<chapter>.<key>`` when
+    the bad value came from the override table, ``<chapter>.<key>`` otherwise.
+    """
+    model = CHAPTERS[chapter].params_model
+    merged = {**base, **overrides}
+    try:
+        return model.model_validate(merged)
+    except ValidationError as err:
+        first = err.errors()[0]
+        loc = first["loc"]
+        top = str(loc[0]) if loc else ""
+        prefix = f"profiles.{profile}.{chapter}" if top in overrides else chapter
+        key_path = prefix + "".join(f"[{part}]" if isinstance(part, int) else f".{part}" for part in loc)
+        if first["type"] == "extra_forbidden":
+            allowed = ", ".join(sorted(model.model_fields))
+            raise ParamsError(
+                f"{key_path} = {_format_value(first['input'])}: unknown key; allowed keys: {allowed}"
+            ) from None
+        value = first.get("input")
+        raise ParamsError(f"{key_path} = {_format_value(value)}: {first['msg']}") from None
+
+
+def validate_params(raw: dict[str, Any]) -> str:
+    """Validate a whole parameter mapping; return the active profile.
+
+    Raises:
+        ParamsError: naming the first bad key path, its value and what is allowed.
+    """
+    _check_top_level(raw)
+    profile = _check_profile(raw)
+    profiles = raw.get("profiles", {}) or {}
+    for chapter in CHAPTERS:
+        base = raw.get(chapter) or {}
+        if not isinstance(base, dict):
+            raise ParamsError(f"{chapter} = {_format_value(base)}: must be a mapping of parameters")
+        for name in PROFILES:
+            overrides = (profiles.get(name) or {}).get(chapter) or {}
+            _validate_section(chapter, base, overrides, name)
+    return profile
+
+
+def chapter_params(raw: dict[str, Any], chapter: str, profile: str | None = None) -> tuple[str, dict[str, Any]]:
+    """The validated parameters of one chapter under a profile.
+
+    Args:
+        raw: the parsed ``params.yaml``.
+        chapter: a key of :data:`semstruct.chapters.CHAPTERS`.
+        profile: overrides ``raw['profile']`` when given.
+
+    Returns:
+        ``(profile, params)`` with ``params`` a plain dict of the validated, merged values.
+    """
+    if chapter not in CHAPTERS:
+        raise ParamsError(f"chapter {chapter!r}: unknown; allowed: {', '.join(sorted(CHAPTERS))}")
+    active = validate_params(raw)
+    if profile is not None:
+        if profile not in PROFILES:
+            raise ParamsError(f"--profile = {profile!r}: must be one of {', '.join(PROFILES)}")
+        active = profile
+    base = raw.get(chapter) or {}
+    overrides = ((raw.get("profiles") or {}).get(active) or {}).get(chapter) or {}
+    model = _validate_section(chapter, base, overrides, active)
+    return active, model.model_dump(mode="json")

@@ -1,0 +1,1 @@
+"""Geometric types and operations shared by the chapters."""

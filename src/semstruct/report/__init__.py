@@ -1,0 +1,1 @@
+"""Claims ledger, metrics files and reports/README.md."""

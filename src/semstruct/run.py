@@ -1,0 +1,124 @@
+"""Run a chapter notebook with papermill: ``semstruct run <chapter>``.
+
+The runner validates ``params.yaml`` first (a bad file stops the run before anything is
+written), then executes ``notebooks/<chapter>.ipynb`` with the merged parameters injected
+into ``reports/<chapter>/<chapter>.ipynb``. A run is complete when ``run.json`` exists
+beside the notebook. A failing cell leaves the executed notebook for reading, a
+``FAILED.txt`` naming the cell, and no ``run.json``/``metrics.json``/``claims.json``, so nothing
+looks finished.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from semstruct import __version__
+from semstruct.chapters import CHAPTERS
+from semstruct.config import chapter_params, load_params_file
+
+COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
+OUTPUT_SUBDIRS = ("figures", "tables", "plots")
+
+
+class ChapterFailed(RuntimeError):
+    """A cell of a chapter notebook raised; the message names the cell and the error."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    chapter: str
+    profile: str
+    notebook: Path
+    seconds: float
+
+
+def output_dir(root: Path, chapter: str) -> Path:
+    """``<root>/reports/<chapter>``: where a chapter writes everything it produces."""
+    return root / "reports" / chapter
+
+
+def _fresh_dir(path: Path) -> None:
+    # DVC removes declared outputs before a stage runs, but a direct `semstruct run` must not
+    # mix files of an earlier run (another profile, say) with this one's.
+    if path.exists():
+        shutil.rmtree(path)
+    for sub in OUTPUT_SUBDIRS:
+        (path / sub).mkdir(parents=True)
+
+
+def run_chapter(
+    chapter: str,
+    *,
+    root: str | Path = ".",
+    profile: str | None = None,
+    params_file: str | Path | None = None,
+    progress: bool = True,
+) -> RunResult:
+    """Validate parameters and execute one chapter notebook.
+
+    Args:
+        chapter: a key of :data:`semstruct.chapters.CHAPTERS`.
+        root: the repository root; the notebook runs with this as working directory.
+        profile: overrides the ``profile`` of ``params.yaml``.
+        params_file: defaults to ``<root>/params.yaml``.
+        progress: show papermill's per-cell progress bar.
+
+    Raises:
+        ParamsError: the parameters are invalid (nothing is written).
+        ChapterFailed: a cell raised (the executed notebook and ``FAILED.txt`` are left).
+    """
+    import papermill
+    from papermill.exceptions import PapermillExecutionError
+
+    root = Path(root).resolve()
+    raw = load_params_file(params_file or root / "params.yaml")
+    active, params = chapter_params(raw, chapter, profile)
+    notebook_in = root / CHAPTERS[chapter].notebook
+    if not notebook_in.is_file():
+        raise FileNotFoundError(f"{notebook_in}: chapter notebook not found")
+
+    out = output_dir(root, chapter)
+    _fresh_dir(out)
+    notebook_out = out / f"{chapter}.ipynb"
+    injected: dict[str, Any] = {**params, "profile": active, "output_dir": str(out.relative_to(root))}
+    started = time.perf_counter()
+    try:
+        papermill.execute_notebook(
+            str(notebook_in),
+            str(notebook_out),
+            parameters=injected,
+            kernel_name="python3",
+            cwd=str(root),
+            progress_bar=progress,
+        )
+    except PapermillExecutionError as err:
+        message = (
+            f"{chapter}: cell {err.cell_index} (execution count {err.exec_count}) failed: "
+            f"{err.ename}: {err.evalue}\nexecuted notebook left for reading: {notebook_out}"
+        )
+        for name in COMPLETION_FILES:
+            (out / name).unlink(missing_ok=True)
+        (out / "FAILED.txt").write_text(message + "\n\n" + "".join(err.traceback) + "\n")
+        raise ChapterFailed(message) from None
+    seconds = time.perf_counter() - started
+    missing = [name for name in COMPLETION_FILES[1:] if not (out / name).is_file()]
+    if missing:
+        raise ChapterFailed(f"{chapter}: the notebook finished without writing {', '.join(missing)} in {out}")
+    record = {
+        "chapter": chapter,
+        "profile": active,
+        "seconds": round(seconds, 2),
+        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "semstruct": __version__,
+        "python": sys.version.split()[0],
+        "params": params,
+    }
+    (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    return RunResult(chapter, active, notebook_out, seconds)

@@ -1,0 +1,1 @@
+"""Procedural data generators."""

@@ -1,0 +1,70 @@
+import copy
+
+import pytest
+import yaml
+
+from semstruct.config import ParamsError, chapter_params, load_params_file, validate_params
+
+
+@pytest.fixture()
+def raw(repo_root):
+    return yaml.safe_load((repo_root / "params.yaml").read_text())
+
+
+def test_repository_params_are_valid(raw):
+    assert validate_params(raw) == raw["profile"]
+
+
+def test_profile_overrides_are_merged_over_the_section(raw):
+    profile, params = chapter_params(raw, "ch7_wireframes", "smoke")
+    assert profile == "smoke"
+    smoke = raw["profiles"]["smoke"]["ch7_wireframes"]
+    for key, value in smoke.items():
+        assert params[key] == value
+    untouched = set(raw["ch7_wireframes"]) - set(smoke)
+    for key in untouched:
+        assert params[key] == raw["ch7_wireframes"][key]
+
+
+def test_default_profile_keeps_the_section(raw):
+    _, params = chapter_params(raw, "ch7_wireframes", "default")
+    assert params == {**params, **raw["ch7_wireframes"]}
+
+
+@pytest.mark.parametrize(
+    ("mutate", "expected"),
+    [
+        (lambda r: r["ch7_wireframes"].update(n_bildings=3), "ch7_wireframes.n_bildings = 3: unknown key; allowed keys:"),
+        (lambda r: r["ch7_wireframes"].update(n_buildings="many"), "ch7_wireframes.n_buildings = 'many': Input should be a valid integer"),
+        (lambda r: r["ch7_wireframes"].update(n_buildings=1), "ch7_wireframes.n_buildings = 1: Input should be greater than or equal to 2"),
+        (lambda r: r["ch7_wireframes"].update(severities=[0.5, 1.5]), "ch7_wireframes.severities[1] = 1.5: Input should be less than or equal to 1"),
+        (lambda r: r["profiles"]["smoke"]["ch7_wireframes"].update(bt_reg=-0.1), "profiles.smoke.ch7_wireframes.bt_reg = -0.1: Input should be greater than or equal to 0"),
+        (lambda r: r.update(profile="fast"), "profile = 'fast': must be one of smoke, default, paper"),
+        (lambda r: r.update(ch9_unknown={}), "ch9_unknown = {}: unknown top-level key"),
+        (lambda r: r["profiles"].update(huge={}), "profiles.huge: unknown profile"),
+        (lambda r: r["ch7_wireframes"].update(iou_method="exact"), "ch7_wireframes.iou_method = 'exact': Input should be 'points', 'voxel' or 'mesh'"),
+        (lambda r: r["ch7_wireframes"].update(rankings_csv="no/such/file.csv"), "file not found: no/such/file.csv"),
+    ],
+)
+def test_bad_values_name_key_value_and_allowed(raw, mutate, expected):
+    bad = copy.deepcopy(raw)
+    mutate(bad)
+    with pytest.raises(ParamsError) as err:
+        validate_params(bad)
+    assert expected in str(err.value)
+
+
+def test_bad_value_in_an_inactive_profile_is_caught(raw):
+    bad = copy.deepcopy(raw)
+    bad["profile"] = "default"
+    bad["profiles"]["paper"]["ch7_wireframes"]["n_raters"] = 0
+    with pytest.raises(ParamsError, match=r"profiles\.paper\.ch7_wireframes\.n_raters = 0"):
+        chapter_params(bad, "ch7_wireframes")
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(ParamsError, match="parameter file not found"):
+        load_params_file(tmp_path / "params.yaml")
+    (tmp_path / "params.yaml").write_text("- a\n- b\n")
+    with pytest.raises(ParamsError, match="must be a mapping"):
+        load_params_file(tmp_path / "params.yaml")

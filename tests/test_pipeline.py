@@ -1,0 +1,121 @@
+"""The workspace end to end: the runner, its failure modes, and `dvc repro` on a copy of the repository."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+import yaml
+
+BIN = Path(sys.executable).parent
+
+
+def _env():
+    env = dict(os.environ)
+    env["PATH"] = f"{BIN}{os.pathsep}{env['PATH']}"
+    env["DVC_NO_ANALYTICS"] = "1"
+    return env
+
+
+def _copy_repo(src: Path, dst: Path) -> Path:
+    files = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=src, check=True, capture_output=True, text=True,
+    ).stdout.split("\0")
+    for rel in filter(None, files):
+        if (src / rel).is_file():
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src / rel, dst / rel)
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    return dst
+
+
+def _semstruct(*args, cwd):
+    return subprocess.run([str(BIN / "semstruct"), *args], cwd=cwd, env=_env(), capture_output=True, text=True)
+
+
+def _write_notebook(path: Path, sources: list[str]) -> None:
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    cells = [nbformat.v4.new_code_cell(s) for s in sources]
+    cells[0].metadata["tags"] = ["parameters"]
+    nb.cells = cells
+    path.parent.mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, path)
+
+
+@pytest.fixture()
+def tiny_repo(tmp_path, repo_root):
+    """A repository with the real params.yaml and a stand-in ch7 notebook, for runner tests."""
+    shutil.copy(repo_root / "params.yaml", tmp_path / "params.yaml")
+    return tmp_path
+
+
+def test_failing_cell_exits_nonzero_names_cell_and_leaves_notebook(tiny_repo):
+    _write_notebook(
+        tiny_repo / "notebooks" / "ch7_wireframes.ipynb",
+        ["output_dir = ''", "from pathlib import Path\nPath(output_dir, 'metrics.json').write_text('{}')", "raise ValueError('boom in cell two')"],
+    )
+    result = _semstruct("run", "ch7_wireframes", "--profile", "smoke", cwd=tiny_repo)
+    assert result.returncode == 1
+    assert "cell 3" in result.stderr and "ValueError: boom in cell two" in result.stderr
+    out = tiny_repo / "reports" / "ch7_wireframes"
+    assert (out / "ch7_wireframes.ipynb").is_file()
+    assert "boom in cell two" in (out / "FAILED.txt").read_text()
+    assert not (out / "metrics.json").exists() and not (out / "run.json").exists()
+
+
+def test_injected_parameters_are_visible_in_the_executed_notebook(tiny_repo):
+    _write_notebook(
+        tiny_repo / "notebooks" / "ch7_wireframes.ipynb",
+        [
+            "output_dir = ''\nn_raters = 0",
+            "import json\nfrom pathlib import Path\n"
+            "Path(output_dir, 'metrics.json').write_text(json.dumps({'n_raters': n_raters}))\n"
+            "Path(output_dir, 'claims.json').write_text('[]')",
+        ],
+    )
+    result = _semstruct("run", "ch7_wireframes", "--profile", "smoke", cwd=tiny_repo)
+    assert result.returncode == 0, result.stderr
+    out = tiny_repo / "reports" / "ch7_wireframes"
+    smoke = yaml.safe_load((tiny_repo / "params.yaml").read_text())["profiles"]["smoke"]["ch7_wireframes"]
+    assert json.loads((out / "metrics.json").read_text()) == {"n_raters": smoke["n_raters"]}
+    nb = nbformat.read(out / "ch7_wireframes.ipynb", as_version=4)
+    assert nb.metadata.papermill.parameters["profile"] == "smoke"
+    assert any("injected-parameters" in c.metadata.get("tags", []) for c in nb.cells)
+    assert json.loads((out / "run.json").read_text())["profile"] == "smoke"
+
+
+def test_bad_params_stop_before_anything_is_written(tiny_repo):
+    raw = yaml.safe_load((tiny_repo / "params.yaml").read_text())
+    raw["ch7_wireframes"]["iou_radius"] = -1
+    (tiny_repo / "params.yaml").write_text(yaml.safe_dump(raw))
+    _write_notebook(tiny_repo / "notebooks" / "ch7_wireframes.ipynb", ["output_dir = ''"])
+    result = _semstruct("run", "ch7_wireframes", cwd=tiny_repo)
+    assert result.returncode == 2
+    assert "ch7_wireframes.iou_radius = -1: Input should be greater than 0" in result.stderr
+    assert not (tiny_repo / "reports").exists()
+
+
+@pytest.mark.slow
+def test_dvc_repro_smoke_then_noop(tmp_path, repo_root):
+    repo = _copy_repo(repo_root, tmp_path / "repo")
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["profile"] = "smoke"
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    first = subprocess.run([str(BIN / "dvc"), "repro"], cwd=repo, env=_env(), capture_output=True, text=True)
+    assert first.returncode == 0, first.stdout + first.stderr
+    readme = (repo / "reports" / "README.md").read_text()
+    assert "Profile `smoke`" in readme and "Claims reproduced" in readme
+    notebook = repo / "reports" / "ch7_wireframes" / "ch7_wireframes.ipynb"
+    stamp = notebook.stat().st_mtime_ns
+    second = subprocess.run([str(BIN / "dvc"), "repro"], cwd=repo, env=_env(), capture_output=True, text=True)
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert "didn't change, skipping" in second.stdout and "Running stage" not in second.stdout
+    assert notebook.stat().st_mtime_ns == stamp
+    shown = subprocess.run([str(BIN / "dvc"), "metrics", "show", "--json"], cwd=repo, env=_env(), capture_output=True, text=True)
+    assert shown.returncode == 0 and "metrics.json" in shown.stdout
