@@ -11,6 +11,7 @@ profiles:
       severities: [0.5, 1.0]
       property_trials: 4
       smoothness_steps: 5
+      mixed_per_building: 3
       n_raters: 6
       triplets_per_rater: 60
   default: {}
@@ -35,9 +36,15 @@ ch7_wireframes:
   iou_radius: 0.5
   sample_spacing: 0.1
   iou_method: points
+  mixed_per_building: 6
   n_raters: 12
   triplets_per_rater: 150
-  rater_noise: 0.5
+  rater_noise: 0.05
   rater_bias: 0.3
+  effort_vertex: 1.0
+  effort_edge: 0.5
+  effort_split_vertex: 0.1
+  effort_duplicate: 0.5
+  effort_per_metre: 1.0
   bt_reg: 0.01
   rankings_csv: null

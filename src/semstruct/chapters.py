@@ -51,10 +51,18 @@ class Ch7WireframesParams(ChapterParams):
     iou_radius: float = Field(0.5, gt=0.0, description="cylinder radius of edge IoU, metres (HSS: 0.5)")
     sample_spacing: float = Field(0.1, gt=0.0, description="spacing of points sampled along edges, metres")
     iou_method: Literal["points", "voxel", "mesh"] = "points"
+    mixed_per_building: int = Field(6, ge=0, description="items per building chaining several corruptions")
     n_raters: int = Field(12, ge=2, description="simulated raters (the expert panel is not available)")
     triplets_per_rater: int = Field(150, ge=1)
-    rater_noise: float = Field(0.5, ge=0.0, description="std of a rater's perception noise, in quality units")
-    rater_bias: float = Field(0.3, ge=0.0, description="std of a rater's per-edit-type bias")
+    rater_noise: float = Field(
+        0.05, ge=0.0, description="std of a rater's perception noise, as a fraction of the rebuild effort"
+    )
+    rater_bias: float = Field(0.3, ge=0.0, description="std of a rater's relative weight on each kind of correction")
+    effort_vertex: float = Field(1.0, gt=0.0, description="correction cost of placing a vertex (the unit)")
+    effort_edge: float = Field(0.5, ge=0.0, description="cost of drawing or deleting an edge")
+    effort_split_vertex: float = Field(0.1, ge=0.0, description="cost of an extra collinear vertex")
+    effort_duplicate: float = Field(0.5, ge=0.0, description="cost of merging a duplicated vertex")
+    effort_per_metre: float = Field(1.0, ge=0.0, description="cost per metre of dragging a misplaced vertex")
     bt_reg: float = Field(0.01, ge=0.0, description="λ of Eq. (7.11)")
     rankings_csv: str | None = Field(None, description="real triplet rankings (rater,item_a,item_b,item_c,ranking)")
 
