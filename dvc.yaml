@@ -15,6 +15,7 @@ stages:
       - reports/ch7_wireframes/ch7_wireframes.rrd
       - reports/ch7_wireframes/figures
       - reports/ch7_wireframes/tables
+      - reports/ch7_wireframes/wireframes
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
     metrics:
@@ -26,7 +27,25 @@ stages:
     cmd: semstruct report
     deps:
       - src/semstruct/report
+      - src/semstruct/chapters.py
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
     outs:
       - reports/README.md
+
+# Axes and titles of the curves the chapters write under reports/<chapter>/plots/.
+plots:
+  - reports/ch7_wireframes/plots/scree.csv:
+      x: factor
+      y: variance_explained
+      title: "§7.2.4 variance explained per SVD factor (Eq. 7.13)"
+  - reports/ch7_wireframes/plots/alignment_corrupted.csv:
+      template: bar_horizontal
+      x: spearman
+      y: metric
+      title: "§7.2.4 metric-consensus Spearman, corrupted pool"
+  - reports/ch7_wireframes/plots/alignment_mixed.csv:
+      template: bar_horizontal
+      x: spearman
+      y: metric
+      title: "§7.2.4 metric-consensus Spearman, mixed pool"

@@ -11,6 +11,7 @@ profiles:
       severities: [0.5, 1.0]
       property_trials: 4
       smoothness_steps: 5
+      sample_spacing: 0.5
       mixed_per_building: 3
       n_raters: 6
       triplets_per_rater: 60
@@ -34,7 +35,7 @@ ch7_wireframes:
   vert_thresh: 0.5
   edge_thresh: 0.5
   iou_radius: 0.5
-  sample_spacing: 0.1
+  sample_spacing: 0.25
   iou_method: points
   mixed_per_building: 6
   n_raters: 12

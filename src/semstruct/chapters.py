@@ -49,7 +49,7 @@ class Ch7WireframesParams(ChapterParams):
     vert_thresh: float = Field(0.5, gt=0.0, description="corner match threshold, metres (HSS: 0.5)")
     edge_thresh: float = Field(0.5, gt=0.0, description="edge Hausdorff match threshold, metres")
     iou_radius: float = Field(0.5, gt=0.0, description="cylinder radius of edge IoU, metres (HSS: 0.5)")
-    sample_spacing: float = Field(0.1, gt=0.0, description="spacing of points sampled along edges, metres")
+    sample_spacing: float = Field(0.25, gt=0.0, description="spacing of points sampled along edges, metres")
     iou_method: Literal["points", "voxel", "mesh"] = "points"
     mixed_per_building: int = Field(6, ge=0, description="items per building chaining several corruptions")
     n_raters: int = Field(12, ge=2, description="simulated raters (the expert panel is not available)")

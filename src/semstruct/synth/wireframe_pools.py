@@ -1,0 +1,116 @@
+"""Pools of wireframes to rank against their ground truth (§7.2.2).
+
+The dissertation ranks three pools: S23DR challenge entries (Pool 1), Building3D entries
+(Pool 2) and corrupted ground truth (Pool 3). Challenge entries are not available here, so
+the workspace builds Pool 3 exactly as described (one corruption of a ground truth at a
+time) and, as a stand-in for algorithmic reconstructions, a ``mixed`` pool in which every
+item combines several corruptions, as a reconstruction method's output combines missing,
+extra, split and misplaced parts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from semstruct.geometry.wireframe import Wireframe
+from semstruct.synth.corruptions import Corrupted, EditLog, corrupt, fig7_6_wireframes
+
+
+@dataclass(frozen=True)
+class WireframePool:
+    """Items to be ranked, each a corrupted copy of one ground truth.
+
+    Attributes:
+        table: one row per item (index = item id) with columns ``pool, building,
+            corruption, severity`` (``corruption`` joins the names of combined operations
+            with ``+``; severity is their mean).
+        items: item id → :class:`Corrupted` (its wireframe and the exact edit log).
+        gts: building id → ground-truth wireframe.
+    """
+
+    table: pd.DataFrame
+    items: dict[str, Corrupted]
+    gts: dict[str, Wireframe]
+
+    def gt_of(self, item: str) -> Wireframe:
+        return self.gts[self.table.at[item, "building"]]
+
+    def subset(self, items) -> WireframePool:
+        """The pool restricted to ``items`` (ids of this pool), in their given order."""
+        table = self.table.loc[list(items)]
+        return WireframePool(table, {i: self.items[i] for i in table.index}, self.gts)
+
+    def concat(self, other: WireframePool) -> WireframePool:
+        clash = set(self.table.index) & set(other.table.index)
+        if clash:
+            raise ValueError(f"pools share item ids: {sorted(clash)[:5]}")
+        return WireframePool(
+            pd.concat([self.table, other.table]), {**self.items, **other.items}, {**self.gts, **other.gts}
+        )
+
+
+def _pool(rows: list[dict], items: dict[str, Corrupted], gts: dict[str, Wireframe]) -> WireframePool:
+    table = pd.DataFrame(rows).set_index("item")
+    return WireframePool(table, items, gts)
+
+
+def corrupted_pool(
+    gts: dict[str, Wireframe], corruptions: list[str], severities: list[float], rng: np.random.Generator
+) -> WireframePool:
+    """Pool 3: every ground truth under every corruption at every severity.
+
+    Item ids are ``<building>/<corruption>@<severity>``.
+    """
+    rows, items = [], {}
+    for building, gt in gts.items():
+        for name in corruptions:
+            for severity in severities:
+                item = f"{building}/{name}@{severity:g}"
+                items[item] = corrupt(gt, rng, name, severity)
+                rows.append({"item": item, "pool": "corrupted", "building": building, "corruption": name, "severity": severity})
+    return _pool(rows, items, gts)
+
+
+def mixed_pool(
+    gts: dict[str, Wireframe],
+    corruptions: list[str],
+    per_building: int,
+    rng: np.random.Generator,
+    *,
+    max_operations: int = 3,
+) -> WireframePool:
+    """Stand-in for reconstruction entries: each item chains 2..``max_operations`` random corruptions.
+
+    Severities are uniform in [0.1, 1]; the edit logs of the chained corruptions add up.
+    Item ids are ``<building>/mixed<k>``.
+    """
+    rows, items = [], {}
+    for building, gt in gts.items():
+        for k in range(per_building):
+            n_ops = int(rng.integers(2, max_operations + 1))
+            names = list(rng.choice(corruptions, size=n_ops, replace=True))
+            severities = rng.uniform(0.1, 1.0, size=n_ops)
+            result = Corrupted(gt, EditLog())
+            for name, severity in zip(names, severities):
+                step = corrupt(result.wireframe, rng, name, float(severity))
+                result = Corrupted(step.wireframe, result.log + step.log)
+            item = f"{building}/mixed{k}"
+            items[item] = result
+            rows.append(
+                {"item": item, "pool": "mixed", "building": building, "corruption": "+".join(names), "severity": float(severities.mean())}
+            )
+    return _pool(rows, items, gts)
+
+
+def fig7_6_pool(gts: dict[str, Wireframe], rng: np.random.Generator) -> WireframePool:
+    """The four wireframes of Fig. 7.6 (intended order WF1 best … WF4 worst) for every ground truth."""
+    rows, items = [], {}
+    for building, gt in gts.items():
+        for name, corrupted in fig7_6_wireframes(gt, rng).items():
+            item = f"{building}/{name}"
+            items[item] = corrupted
+            rows.append({"item": item, "pool": "fig7_6", "building": building, "corruption": name, "severity": np.nan})
+    return _pool(rows, items, gts)
