@@ -1,41 +1,16 @@
 """The workspace end to end: the runner, its failure modes, and `dvc repro` on a copy of the repository."""
 
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import nbformat
 import pytest
 import yaml
-
-BIN = Path(sys.executable).parent
-
-
-def _env():
-    env = dict(os.environ)
-    env["PATH"] = f"{BIN}{os.pathsep}{env['PATH']}"
-    env["DVC_NO_ANALYTICS"] = "1"
-    return env
-
-
-def _copy_repo(src: Path, dst: Path) -> Path:
-    files = subprocess.run(
-        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=src, check=True, capture_output=True, text=True,
-    ).stdout.split("\0")
-    for rel in filter(None, files):
-        if (src / rel).is_file():
-            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src / rel, dst / rel)
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
-    return dst
-
+from conftest import run_tool
 
 def _semstruct(*args, cwd):
-    return subprocess.run([str(BIN / "semstruct"), *args], cwd=cwd, env=_env(), capture_output=True, text=True)
+    return run_tool("semstruct", *args, cwd=cwd)
 
 
 def _write_notebook(path: Path, sources: list[str]) -> None:
@@ -102,20 +77,24 @@ def test_bad_params_stop_before_anything_is_written(tiny_repo):
 
 
 @pytest.mark.slow
-def test_dvc_repro_smoke_then_noop(tmp_path, repo_root):
-    repo = _copy_repo(repo_root, tmp_path / "repo")
-    params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["profile"] = "smoke"
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    first = subprocess.run([str(BIN / "dvc"), "repro"], cwd=repo, env=_env(), capture_output=True, text=True)
-    assert first.returncode == 0, first.stdout + first.stderr
-    readme = (repo / "reports" / "README.md").read_text()
+def test_second_dvc_repro_is_a_noop(smoke_repo):
+    readme = (smoke_repo / "reports" / "README.md").read_text()
     assert "Profile `smoke`" in readme and "Claims reproduced" in readme
-    notebook = repo / "reports" / "ch7_wireframes" / "ch7_wireframes.ipynb"
+    notebook = smoke_repo / "reports" / "ch7_wireframes" / "ch7_wireframes.ipynb"
     stamp = notebook.stat().st_mtime_ns
-    second = subprocess.run([str(BIN / "dvc"), "repro"], cwd=repo, env=_env(), capture_output=True, text=True)
+    second = run_tool("dvc", "repro", cwd=smoke_repo)
     assert second.returncode == 0, second.stdout + second.stderr
     assert "didn't change, skipping" in second.stdout and "Running stage" not in second.stdout
     assert notebook.stat().st_mtime_ns == stamp
-    shown = subprocess.run([str(BIN / "dvc"), "metrics", "show", "--json"], cwd=repo, env=_env(), capture_output=True, text=True)
-    assert shown.returncode == 0 and "metrics.json" in shown.stdout
+    status = run_tool("dvc", "status", cwd=smoke_repo)
+    assert "up to date" in status.stdout
+
+
+@pytest.mark.slow
+def test_dvc_metrics_and_plots_are_declared(smoke_repo):
+    shown = run_tool("dvc", "metrics", "show", "--json", cwd=smoke_repo)
+    assert shown.returncode == 0, shown.stderr
+    assert "reports/ch7_wireframes/metrics.json" in shown.stdout and "variance_factor1" in shown.stdout
+    plots = run_tool("dvc", "plots", "show", "--json", cwd=smoke_repo)
+    assert plots.returncode == 0, plots.stderr
+    assert "scree.csv" in plots.stdout and "alignment_corrupted.csv" in plots.stdout
