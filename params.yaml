@@ -49,3 +49,4 @@ ch7_wireframes:
   effort_per_metre: 1.0
   bt_reg: 0.01
   rankings_csv: null
+  wireframes_dir: null

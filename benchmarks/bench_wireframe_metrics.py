@@ -23,7 +23,7 @@ import numpy as np
 
 from semstruct.geometry.wireframe import Wireframe
 from semstruct.metrics.wireframe import edge_iou, standard_metrics
-from semstruct.synth.buildings import ROOF_TYPES, random_building, random_scene
+from semstruct.synth.buildings import random_building, random_scene
 
 SEED = 20250101
 N_BUILDINGS = 10
@@ -99,7 +99,8 @@ def iou_comparison(pairs: list[tuple[Wireframe, Wireframe]]) -> tuple[list[str],
 
 def main() -> int:
     rng = np.random.default_rng(SEED)
-    buildings = [random_building(rng, ROOF_TYPES[k % len(ROOF_TYPES)]) for k in range(N_BUILDINGS)]
+    # hip-roofed houses have exactly 17 edges, the building size the chapter's budget names
+    buildings = [random_building(rng, "hip") for _ in range(N_BUILDINGS)]
     building_pairs = [(perturbed(b, rng, sigma), b) for b, sigma in zip(buildings, np.tile([0.05, 0.15, 0.3], N_BUILDINGS))]
     scenes = [random_scene(rng, n_edges_target=200) for _ in range(N_SCENES)]
     scene_pairs = [(perturbed(s, rng, 0.15), s) for s in scenes]

@@ -28,7 +28,7 @@ def run_tool(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([str(BIN / args[0]), *args[1:]], cwd=cwd, env=tool_env(), capture_output=True, text=True)
 
 
-def _copy_repo(src: Path, dst: Path) -> Path:
+def copy_repo(src: Path, dst: Path) -> Path:
     """The files git tracks (or would track) in ``src``, copied into a fresh git repository."""
     files = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
@@ -45,7 +45,7 @@ def _copy_repo(src: Path, dst: Path) -> Path:
 @pytest.fixture(scope="session")
 def smoke_repo(tmp_path_factory) -> Path:
     """A copy of the repository after `dvc repro` in the smoke profile: every chapter and the report, once per session."""
-    repo = _copy_repo(REPO_ROOT, tmp_path_factory.mktemp("smoke") / "repo")
+    repo = copy_repo(REPO_ROOT, tmp_path_factory.mktemp("smoke") / "repo")
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["profile"] = "smoke"
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))

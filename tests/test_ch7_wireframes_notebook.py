@@ -78,3 +78,30 @@ def test_executed_notebook_shows_injected_smoke_parameters(out):
     assert all(not c.get("outputs") or all(o.get("output_type") != "error" for o in c.outputs) for c in nb.cells if c.cell_type == "code")
     run = json.loads((out / "run.json").read_text())
     assert run["profile"] == "smoke" and run["seconds"] > 0
+
+
+def test_real_data_path_reads_rankings_csv_and_wireframes_dir(smoke_repo, tmp_path):
+    """The exported pool and rankings, fed back as a user's own study, go through the same analysis."""
+    import shutil
+
+    import yaml
+    from conftest import REPO_ROOT, copy_repo, run_tool
+
+    data = tmp_path / "study"
+    shutil.copytree(smoke_repo / "reports" / "ch7_wireframes" / "wireframes", data / "wireframes")
+    shutil.copy(smoke_repo / "reports" / "ch7_wireframes" / "tables" / "rankings.csv", data / "rankings.csv")
+    repo = copy_repo(REPO_ROOT, tmp_path / "repo")
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["ch7_wireframes"].update(rankings_csv=str(data / "rankings.csv"), wireframes_dir=str(data / "wireframes"))
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    result = run_tool("semstruct", "run", "ch7_wireframes", "--profile", "smoke", cwd=repo)
+    assert result.returncode == 0, result.stderr
+    out = repo / "reports" / "ch7_wireframes"
+    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    assert "real rankings from" in claims["bt_svd_agree"]["note"]
+    assert claims["iou_beats_wed_on_corrupted"]["reproduced"] is None
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["alignment_real"]) == set(METRICS)
+    # the same rankings give the same consensus as the simulated run they came from
+    simulated = json.loads((smoke_repo / "reports" / "ch7_wireframes" / "metrics.json").read_text())
+    assert metrics["consistency"]["omega_bt_svd"] == pytest.approx(simulated["consistency"]["omega_bt_svd"])

@@ -43,7 +43,8 @@ def test_default_profile_keeps_the_section(raw):
         (lambda r: r.update(ch9_unknown={}), "ch9_unknown = {}: unknown top-level key"),
         (lambda r: r["profiles"].update(huge={}), "profiles.huge: unknown profile"),
         (lambda r: r["ch7_wireframes"].update(iou_method="exact"), "ch7_wireframes.iou_method = 'exact': Input should be 'points', 'voxel' or 'mesh'"),
-        (lambda r: r["ch7_wireframes"].update(rankings_csv="no/such/file.csv"), "file not found: no/such/file.csv"),
+        (lambda r: r["ch7_wireframes"].update(rankings_csv="no/such/file.csv"), "ch7_wireframes.rankings_csv = 'no/such/file.csv': Value error, file not found: no/such/file.csv"),
+        (lambda r: r["ch7_wireframes"].update(wireframes_dir="."), "ch7_wireframes: Value error, wireframes_dir is set without rankings_csv"),
     ],
 )
 def test_bad_values_name_key_value_and_allowed(raw, mutate, expected):

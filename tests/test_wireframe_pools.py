@@ -11,8 +11,8 @@ def gts():
     return {f"b{k}": random_building(rng) for k in range(3)}
 
 
-def _bookkeeping_holds(gt, corrupted):
-    log, wf = corrupted.log, corrupted.wireframe
+def _bookkeeping_holds(pool, item):
+    gt, log, wf = pool.gt_of(item), pool.logs[item], pool.wireframes[item]
     assert wf.n_vertices == gt.n_vertices + log.split_vertices_added + log.vertices_duplicated - log.vertices_deleted
     assert wf.n_edges == gt.n_edges + log.split_vertices_added + log.edges_added - log.edges_deleted
 
@@ -23,9 +23,9 @@ def test_corrupted_pool_has_every_corruption_at_every_severity(gts):
     assert "b1/add_wrong_edges@0.5" in pool.table.index
     assert set(pool.table["pool"]) == {"corrupted"}
     for item in pool.table.index:
-        _bookkeeping_holds(pool.gt_of(item), pool.items[item])
-    added = pool.items["b1/add_wrong_edges@1"]
-    assert added.log.edges_added > 0 and added.wireframe.n_edges == gts["b1"].n_edges + added.log.edges_added
+        _bookkeeping_holds(pool, item)
+    log, added = pool.logs["b1/add_wrong_edges@1"], pool.wireframes["b1/add_wrong_edges@1"]
+    assert log.edges_added > 0 and added.n_edges == gts["b1"].n_edges + log.edges_added
 
 
 def test_mixed_pool_chains_corruptions_and_sums_their_logs(gts):
@@ -33,13 +33,13 @@ def test_mixed_pool_chains_corruptions_and_sums_their_logs(gts):
     assert len(pool.table) == 12
     for item, row in pool.table.iterrows():
         assert 2 <= len(row["corruption"].split("+")) <= 3
-        _bookkeeping_holds(pool.gt_of(item), pool.items[item])
+        _bookkeeping_holds(pool, item)
 
 
 def test_fig7_6_pool_subset_and_concat(gts):
     fig = fig7_6_pool(gts, np.random.default_rng(3))
     assert list(fig.table.loc[fig.table["building"] == "b0", "corruption"]) == ["WF1", "WF2", "WF3", "WF4"]
     part = fig.subset(["b2/WF3", "b0/WF1"])
-    assert list(part.table.index) == ["b2/WF3", "b0/WF1"] and set(part.items) == {"b2/WF3", "b0/WF1"}
+    assert list(part.table.index) == ["b2/WF3", "b0/WF1"] and set(part.wireframes) == set(part.logs) == {"b2/WF3", "b0/WF1"}
     with pytest.raises(ValueError, match="pools share item ids"):
         fig.concat(part)

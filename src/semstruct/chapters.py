@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 
@@ -65,6 +65,9 @@ class Ch7WireframesParams(ChapterParams):
     effort_per_metre: float = Field(1.0, ge=0.0, description="cost per metre of dragging a misplaced vertex")
     bt_reg: float = Field(0.01, ge=0.0, description="λ of Eq. (7.11)")
     rankings_csv: str | None = Field(None, description="real triplet rankings (rater,item_a,item_b,item_c,ranking)")
+    wireframes_dir: str | None = Field(
+        None, description="the ranked wireframes: <dir>/<building>/gt.obj and <dir>/<building>/<name>.obj"
+    )
 
     @field_validator("rankings_csv")
     @classmethod
@@ -73,15 +76,33 @@ class Ch7WireframesParams(ChapterParams):
             raise ValueError(f"file not found: {value}")
         return value
 
+    @field_validator("wireframes_dir")
+    @classmethod
+    def _dir_exists(cls, value: str | None) -> str | None:
+        if value is not None and not Path(value).is_dir():
+            raise ValueError(f"folder not found: {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _wireframes_need_rankings(self) -> Ch7WireframesParams:
+        if self.wireframes_dir is not None and self.rankings_csv is None:
+            raise ValueError("wireframes_dir is set without rankings_csv: real wireframes need their real rankings")
+        return self
+
 
 @dataclass(frozen=True)
 class Chapter:
-    """One chapter: its notebook and the schema of its ``params.yaml`` section."""
+    """One chapter: its notebook, the schema of its ``params.yaml`` section and its run-time budgets.
+
+    ``budget_seconds`` maps a profile to the wall time the chapter must finish in on a
+    2-core CPU (checked by ``benchmarks/bench_chapters.py``, not by the tests).
+    """
 
     name: str
     title: str
     notebook: str
     params_model: type[ChapterParams]
+    budget_seconds: dict[str, float]
 
 
 CHAPTERS: dict[str, Chapter] = {
@@ -92,6 +113,7 @@ CHAPTERS: dict[str, Chapter] = {
             title="§7.2 Aligning automated metrics with human experts for structured reconstruction",
             notebook="notebooks/ch7_wireframes.ipynb",
             params_model=Ch7WireframesParams,
+            budget_seconds={"smoke": 60.0, "default": 180.0},
         ),
     )
 }

@@ -99,8 +99,9 @@ def _validate_section(chapter: str, base: dict[str, Any], overrides: dict[str, A
             raise ParamsError(
                 f"{key_path} = {_format_value(first['input'])}: unknown key; allowed keys: {allowed}"
             ) from None
-        value = first.get("input")
-        raise ParamsError(f"{key_path} = {_format_value(value)}: {first['msg']}") from None
+        if not loc:  # a rule across keys of the section
+            raise ParamsError(f"{key_path}: {first['msg']}") from None
+        raise ParamsError(f"{key_path} = {_format_value(first.get('input'))}: {first['msg']}") from None
 
 
 def validate_params(raw: dict[str, Any]) -> str:

@@ -30,7 +30,7 @@ def score_pool(pool: WireframePool, metrics: dict[str, MetricSpec], *, progress:
     """Every metric on every item against its ground truth: (n_items, n_metrics) raw values."""
     rows = {}
     for item in tqdm(pool.table.index, desc="scoring wireframes", disable=not progress):
-        pred, gt = pool.items[item].wireframe, pool.gt_of(item)
+        pred, gt = pool.wireframes[item], pool.gt_of(item)
         rows[item] = {name: float(spec.fn(pred, gt)) for name, spec in metrics.items()}
     return pd.DataFrame.from_dict(rows, orient="index", columns=list(metrics))
 

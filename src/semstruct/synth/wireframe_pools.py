@@ -21,19 +21,23 @@ from semstruct.synth.corruptions import Corrupted, EditLog, corrupt, fig7_6_wire
 
 @dataclass(frozen=True)
 class WireframePool:
-    """Items to be ranked, each a corrupted copy of one ground truth.
+    """Items to be ranked, each a reconstruction of one ground-truth building.
 
     Attributes:
-        table: one row per item (index = item id) with columns ``pool, building,
-            corruption, severity`` (``corruption`` joins the names of combined operations
-            with ``+``; severity is their mean).
-        items: item id → :class:`Corrupted` (its wireframe and the exact edit log).
+        table: one row per item (index = item id ``<building>/<name>``) with columns
+            ``pool, building, corruption, severity`` (for generated items ``corruption``
+            joins the names of combined operations with ``+`` and severity is their mean;
+            items read from disk have neither).
+        wireframes: item id → its wireframe.
         gts: building id → ground-truth wireframe.
+        logs: item id → the exact :class:`EditLog` that produced it from its ground truth
+            (generated items only; empty for pools read from disk).
     """
 
     table: pd.DataFrame
-    items: dict[str, Corrupted]
+    wireframes: dict[str, Wireframe]
     gts: dict[str, Wireframe]
+    logs: dict[str, EditLog]
 
     def gt_of(self, item: str) -> Wireframe:
         return self.gts[self.table.at[item, "building"]]
@@ -41,20 +45,28 @@ class WireframePool:
     def subset(self, items) -> WireframePool:
         """The pool restricted to ``items`` (ids of this pool), in their given order."""
         table = self.table.loc[list(items)]
-        return WireframePool(table, {i: self.items[i] for i in table.index}, self.gts)
+        keep = list(table.index)
+        return WireframePool(
+            table, {i: self.wireframes[i] for i in keep}, self.gts, {i: self.logs[i] for i in keep if i in self.logs}
+        )
 
     def concat(self, other: WireframePool) -> WireframePool:
         clash = set(self.table.index) & set(other.table.index)
         if clash:
             raise ValueError(f"pools share item ids: {sorted(clash)[:5]}")
         return WireframePool(
-            pd.concat([self.table, other.table]), {**self.items, **other.items}, {**self.gts, **other.gts}
+            pd.concat([self.table, other.table]),
+            {**self.wireframes, **other.wireframes},
+            {**self.gts, **other.gts},
+            {**self.logs, **other.logs},
         )
 
 
 def _pool(rows: list[dict], items: dict[str, Corrupted], gts: dict[str, Wireframe]) -> WireframePool:
     table = pd.DataFrame(rows).set_index("item")
-    return WireframePool(table, items, gts)
+    return WireframePool(
+        table, {i: c.wireframe for i, c in items.items()}, gts, {i: c.log for i, c in items.items()}
+    )
 
 
 def corrupted_pool(

@@ -33,7 +33,7 @@ def log_pool(rec: rr.RecordingStream, pool: WireframePool, buildings: list[str],
         gt = pool.gts[building]
         log_wireframe(rec, f"{pool_name}/{building}/gt", gt.vertices, gt.edges, colors=GT_RGB, radius=0.06)
         for item in part.index:
-            pred = pool.items[item].wireframe
+            pred = pool.wireframes[item]
             name = item.split("/", 1)[1].replace("@", "_s")
             log_wireframe(rec, f"{pool_name}/{building}/{name}", pred.vertices, pred.edges, colors=edge_colors(pred, gt, thresh))
 
