@@ -25,11 +25,11 @@ profiles:
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:
   seed: 0
-  n_buildings: 24
+  n_buildings: 40
   corruptions: [delete_vertex, split_and_perturb_edges, split_and_drop_pieces, split_edges,
                 remove_fraction, add_wrong_edges, duplicate_vertices, move_vertices]
   severities: [0.25, 0.5, 1.0]
-  property_trials: 20
+  property_trials: 40
   smoothness_steps: 10
   smoothness_step: 0.05
   vert_thresh: 0.5
@@ -39,7 +39,7 @@ ch7_wireframes:
   iou_method: points
   mixed_per_building: 6
   n_raters: 12
-  triplets_per_rater: 150
+  triplets_per_rater: 300
   rater_noise: 0.05
   rater_bias: 0.3
   effort_vertex: 1.0

@@ -38,12 +38,12 @@ CORRUPTION_NAMES = (
 class Ch7WireframesParams(ChapterParams):
     """§7.2: wireframe metrics, their properties and their alignment with (simulated) raters."""
 
-    n_buildings: int = Field(24, ge=2, description="ground-truth buildings in the corrupted pool (Pool 3)")
+    n_buildings: int = Field(40, ge=2, description="ground-truth buildings in the corrupted pool (Pool 3)")
     corruptions: list[Literal[CORRUPTION_NAMES]] = Field(  # type: ignore[valid-type]
         default_factory=lambda: list(CORRUPTION_NAMES), min_length=1
     )
     severities: list[Probability] = Field(default_factory=lambda: [0.25, 0.5, 1.0], min_length=1)
-    property_trials: int = Field(20, ge=1, description="random buildings per metric-property test")
+    property_trials: int = Field(40, ge=1, description="random buildings per metric-property test")
     smoothness_steps: int = Field(10, ge=3, description="increments of one vertex move in the smoothness test")
     smoothness_step: float = Field(0.05, gt=0.0, le=1.0, description="metres per smoothness increment")
     vert_thresh: float = Field(0.5, gt=0.0, description="corner match threshold, metres (HSS: 0.5)")
@@ -53,7 +53,7 @@ class Ch7WireframesParams(ChapterParams):
     iou_method: Literal["points", "voxel", "mesh"] = "points"
     mixed_per_building: int = Field(6, ge=0, description="items per building chaining several corruptions")
     n_raters: int = Field(12, ge=2, description="simulated raters (the expert panel is not available)")
-    triplets_per_rater: int = Field(150, ge=1)
+    triplets_per_rater: int = Field(300, ge=1)
     rater_noise: float = Field(
         0.05, ge=0.0, description="std of a rater's perception noise, as a fraction of the rebuild effort"
     )

@@ -24,12 +24,14 @@ def draw_wireframe(ax, wf: Wireframe, *, gt: Wireframe | None = None, color: str
     if wf.n_vertices:
         ax.scatter(*wf.vertices.T, s=6, color=color, depthshade=False)
     points = np.concatenate([w.vertices for w in shown]) if shown else np.zeros((1, 3))
-    centre = (points.max(0) + points.min(0)) / 2
-    half = max(float((points.max(0) - points.min(0)).max()) / 2, 1e-3)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
+    low, high = points.min(0), points.max(0)
+    margin = 0.05 * max(float((high - low).max()), 1e-3)
+    low, high = low - margin, high + margin
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+    ax.set_zlim(low[2], high[2])
+    # equal scale on every axis, the box fitted to the data (houses are wider than tall)
+    ax.set_box_aspect(tuple(high - low), zoom=1.2)
     ax.view_init(elev=35, azim=-60)
     ax.set_axis_off()
     ax.set_title(title, fontsize=9)
@@ -55,8 +57,9 @@ def metric_table_figure(
         breaks: same shape, True where a value puts its wireframe out of the intended order.
     """
     n = len(wireframes)
-    fig = plt.figure(figsize=(size * n, size + 0.32 * (len(values) + 1)))
-    grid = fig.add_gridspec(2, n, height_ratios=[size, 0.32 * (len(values) + 1)])
+    table_height = 0.28 * (len(values) + 1)
+    fig = plt.figure(figsize=(size * n, size + table_height))
+    grid = fig.add_gridspec(2, n, height_ratios=[size, table_height], hspace=0.0, wspace=0.0)
     for k, (name, wf) in enumerate(wireframes.items()):
         ax = fig.add_subplot(grid[0, k], projection="3d")
         draw_wireframe(ax, wf, gt=None if wf is gt else gt, title=name)
