@@ -41,3 +41,27 @@ def test_consensus_of_a_noise_free_panel_recovers_the_quality_order():
     assert aligned.loc["bt", ("p", "spearman")] == pytest.approx(1.0)
     assert result.bt_svd_spearman > 0.8
     assert result.svd.variance_explained.sum() == pytest.approx(1.0)
+
+
+def test_intended_order_agreement_counts_exact_orders_and_kendall():
+    from semstruct.analysis.alignment import intended_order_agreement
+
+    order = ["WF1", "WF2", "WF3", "WF4"]
+    items = [f"b{b}/{w}" for b in range(2) for w in order]
+    table = pd.DataFrame({"building": [i.split("/")[0] for i in items], "corruption": [i.split("/")[1] for i in items]},
+                         index=pd.Index(items, name="item"))
+    scores = pd.DataFrame(
+        {
+            "right": [4, 3, 2, 1, 8, 6, 4, 2],
+            "reversed": [1, 2, 3, 4, 1, 2, 3, 4],
+            "half": [4, 3, 2, 1, 3, 4, 2, 1],  # building b1 swaps WF1 and WF2
+            "flat": [1, 1, 1, 1, 1, 1, 1, 1],
+        },
+        index=items,
+    )
+    out = intended_order_agreement(scores, table, order)
+    col, tau = "intended order (fraction of buildings)", "mean Kendall τ"
+    assert out.loc["right", col] == 1.0 and out.loc["right", tau] == pytest.approx(1.0)
+    assert out.loc["reversed", col] == 0.0 and out.loc["reversed", tau] == pytest.approx(-1.0)
+    assert out.loc["half", col] == 0.5 and out.loc["half", tau] == pytest.approx((1.0 + 4 / 6) / 2)
+    assert out.loc["flat", col] == 0.0 and out.loc["flat", tau] == 0.0

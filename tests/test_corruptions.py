@@ -96,16 +96,10 @@ def test_deterministic_and_does_something(name, severity):
 
 
 def test_registry_and_dispatch():
-    assert set(CORRUPTIONS) == {
-        "delete_vertex",
-        "split_and_perturb_edges",
-        "split_and_drop_pieces",
-        "split_edges",
-        "remove_fraction",
-        "add_wrong_edges",
-        "duplicate_vertices",
-        "move_vertices",
-    }
+    from semstruct.chapters import CORRUPTION_NAMES
+
+    # the parameter schema offers exactly the registered corruptions
+    assert set(CORRUPTIONS) == set(CORRUPTION_NAMES) and len(CORRUPTIONS) == 8
     with pytest.raises(ValueError, match="unknown corruption 'melt'.*delete_vertex"):
         corrupt(house(0), np.random.default_rng(0), "melt", 0.5)
 

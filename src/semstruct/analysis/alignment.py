@@ -52,6 +52,32 @@ def order_breaks(values: pd.Series) -> pd.Series:
     return implied_ranks(values) != intended
 
 
+def intended_order_agreement(oriented_scores: pd.DataFrame, table: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """How each metric orders items whose intended order is known (Fig. 7.6: WF1 best … WF4 worst).
+
+    Args:
+        oriented_scores: (n_items, n_metrics) higher-is-better scores.
+        table: pool table; items with ``corruption`` in ``order`` are compared within each building.
+        order: the ``corruption`` labels from best to worst.
+
+    Returns:
+        Rows = metrics; ``intended order (fraction of buildings)``: how often the metric's
+        strict ordering is exactly the intended one; ``mean Kendall τ``: its mean rank
+        correlation with the intended order (0 for a building it cannot tell apart).
+    """
+    intended = np.arange(len(order), 0, -1)
+    rows = {}
+    for metric in oriented_scores.columns:
+        exact, taus = [], []
+        for _, part in table[table["corruption"].isin(order)].groupby("building"):
+            labels = part.reset_index().set_index("corruption").loc[order, "item"]
+            v = oriented_scores.loc[labels, metric].to_numpy()
+            exact.append(bool(np.all(np.diff(v) < 0)))
+            taus.append(0.0 if np.ptp(v) == 0 else kendalltau(v, intended).statistic)
+        rows[metric] = {"intended order (fraction of buildings)": np.mean(exact), "mean Kendall τ": np.mean(taus)}
+    return pd.DataFrame(rows).T
+
+
 def _within_group(values: pd.Series, reference: pd.Series, groups: pd.Series, method: str) -> float:
     correlations = []
     for _, members in groups.groupby(groups):

@@ -149,12 +149,10 @@ def _monotonic_deleting_edges(d, x, rng, settings):
 def _monotonic_adding_wrong_edges(d, x, rng, settings):
     ok, detail = _monotonic(d, x, rng, _with_wrong_edge, settings.steps)
     # §7.2.2's example: E1 and E2 together must not score better than either alone
-    x1 = _with_wrong_edge(x, rng)
-    added = x1.edges[-1:]
-    x12 = _with_wrong_edge(x1, rng)
-    x2 = Wireframe(x.vertices, np.concatenate([x.edges, x12.edges[-1:]]))
+    x1 = _with_wrong_edge(x, rng)  # x + E1 (new edges are appended)
+    x12 = _with_wrong_edge(x1, rng)  # x + E1 + E2
+    x2 = Wireframe(x.vertices, np.concatenate([x.edges, x12.edges[-1:]]))  # x + E2
     both, one, two = d(x12, x), d(x1, x), d(x2, x)
-    assert np.array_equal(x12.edges[-2:-1], added)
     ok_pair = both >= max(one, two) - ABS_TOL - REL_TOL * abs(both)
     return ok and ok_pair, f"{detail}; E1={one:.4g} E2={two:.4g} E1+E2={both:.4g}"
 
