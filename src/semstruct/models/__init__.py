@@ -1,0 +1,1 @@
+"""Networks, losses and per-method pipelines, one module per method."""
