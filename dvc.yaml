@@ -23,6 +23,28 @@ stages:
     plots:
       - reports/ch7_wireframes/plots
 
+  ch7_omniplane:
+    cmd: semstruct run ch7_omniplane
+    deps:
+      - notebooks/ch7_omniplane.ipynb
+      - src/semstruct
+    params:
+      - profile
+      - profiles
+      - ch7_omniplane
+    outs:
+      - reports/ch7_omniplane/ch7_omniplane.ipynb
+      - reports/ch7_omniplane/ch7_omniplane.rrd
+      - reports/ch7_omniplane/figures
+      - reports/ch7_omniplane/tables
+      - reports/ch7_omniplane/scannet
+      - reports/ch7_omniplane/claims.json
+      - reports/ch7_omniplane/run.json
+    metrics:
+      - reports/ch7_omniplane/metrics.json
+    plots:
+      - reports/ch7_omniplane/plots
+
   report:
     cmd: semstruct report
     deps:
@@ -30,6 +52,8 @@ stages:
       - src/semstruct/chapters.py
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
+      - reports/ch7_omniplane/claims.json
+      - reports/ch7_omniplane/run.json
     outs:
       - reports/README.md
 
@@ -49,3 +73,7 @@ plots:
       x: spearman
       y: metric
       title: "§7.2.4 metric-consensus Spearman, mixed pool"
+  - reports/ch7_omniplane/plots/training_loss.csv:
+      x: step
+      y: loss
+      title: "§7.1 detection-query training loss"

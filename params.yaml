@@ -15,12 +15,34 @@ profiles:
       mixed_per_building: 3
       n_raters: 6
       triplets_per_rater: 60
+    ch7_omniplane:
+      n_train_scenes: 3
+      n_test_scenes: 2
+      frames_per_scene: 40
+      width: 128
+      height: 96
+      max_points: 2048
+      video_keyframes: 10
+      epochs: 3
+      ablation_queries: [4]
   default: {}
   paper:
     ch7_wireframes:
       n_buildings: 100
       property_trials: 100
       iou_method: mesh
+    ch7_omniplane:
+      n_train_scenes: 200
+      n_test_scenes: 50
+      frames_per_scene: 300
+      width: 640
+      height: 480
+      max_points: 50000
+      video_keyframes: 60
+      n_queries: 100
+      query_width: 256
+      epochs: 50
+      ablation_queries: [25, 50, 100]
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:
@@ -50,3 +72,34 @@ ch7_wireframes:
   bt_reg: 0.01
   rankings_csv: null
   wireframes_dir: null
+
+# §7.1 OminiPlane (notebooks/ch7_omniplane.ipynb)
+ch7_omniplane:
+  seed: 0
+  n_train_scenes: 32
+  n_test_scenes: 6
+  frames_per_scene: 80
+  width: 160
+  height: 120
+  pixel_stride: 2
+  max_points: 4096
+  sparse_views: [2, 5]
+  video_keyframes: 20
+  prior_strength: 1.0
+  depth_noise: 0.0
+  n_queries: 24
+  query_width: 64
+  epochs: 20
+  lr: 0.003
+  ransac_threshold: 0.04
+  ransac_iterations: 200
+  class_thresh: 0.5
+  mask_thresh: 0.5
+  min_plane_points: 30
+  iou_thresh: 0.5
+  normal_deg: 10.0
+  offset_thresh: 0.1
+  geometry_threshold: 0.05
+  ablation_queries: [8, 48]
+  ablation_prior_strength: [0.0, 2.0]
+  ablation_no_normals: true

@@ -3,6 +3,8 @@
     semstruct run <chapter> [--profile P] [--root DIR]   execute one chapter notebook
     semstruct run all [--profile P]                      every chapter, then the report
     semstruct report [--root DIR]                        render reports/README.md
+    semstruct synth room --out DIR [--seed S] [--frames N] [--width W] [--height H]
+                                                         one generated room as a ScanNet raw export
 """
 
 from __future__ import annotations
@@ -42,6 +44,25 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _cmd_synth_room(args: argparse.Namespace) -> int:
+    from semstruct.synth.room_export import export_room
+
+    try:
+        out = export_room(args.out, seed=args.seed, n_frames=args.frames, width=args.width, height=args.height)
+    except (FileExistsError, ValueError) as err:
+        print(f"semstruct synth room: {err}", file=sys.stderr)
+        return 2
+    print(f"room written to {out} ({args.frames} frames, {args.width}x{args.height}, seed {args.seed})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="semstruct", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -56,6 +77,16 @@ def build_parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="render reports/README.md from every chapter's claims")
     report.add_argument("--root", default=".", help="repository root (default: current directory)")
     report.set_defaults(func=_cmd_report)
+
+    synth = sub.add_parser("synth", help="generate data in real formats")
+    kinds = synth.add_subparsers(dest="kind", required=True)
+    room = kinds.add_parser("room", help="a procedural room as a ScanNet raw export with its GT plane mesh")
+    room.add_argument("--out", required=True, help="scene folder to create")
+    room.add_argument("--seed", type=int, default=0)
+    room.add_argument("--frames", type=_positive, default=100)
+    room.add_argument("--width", type=_positive, default=640)
+    room.add_argument("--height", type=_positive, default=480)
+    room.set_defaults(func=_cmd_synth_room)
     return parser
 
 

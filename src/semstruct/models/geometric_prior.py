@@ -104,7 +104,8 @@ def backproject(depth: np.ndarray, K: np.ndarray, cam_to_world: np.ndarray) -> t
     index = np.flatnonzero(depth.ravel() > 0)
     v, u = np.divmod(index, w)
     z = depth.ravel()[index]
-    camera = np.stack([(u + 0.5 - K[0, 2]) * z / K[0, 0], (v + 0.5 - K[1, 2]) * z / K[1, 1], z], axis=1)
+    # OpenCV/ScanNet pixel convention: pixel (u, v) is centred at integer coordinates
+    camera = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1)
     return camera @ cam_to_world[:3, :3].T + cam_to_world[:3, 3], index
 
 
@@ -116,7 +117,7 @@ def normals_from_depth(depth: np.ndarray, K: np.ndarray, cam_to_world: np.ndarra
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w]
     z = depth
-    camera = np.stack([(u + 0.5 - K[0, 2]) * z / K[0, 0], (v + 0.5 - K[1, 2]) * z / K[1, 1], z], axis=-1)
+    camera = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=-1)
     valid = depth > 0
     du = np.zeros_like(camera)
     dv = np.zeros_like(camera)

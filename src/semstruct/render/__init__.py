@@ -1,0 +1,1 @@
+"""Rendering: RGB-D ray casting of synthetic scenes."""

@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+
+from semstruct.analysis.plane_eval import evaluate_planes, project_to_planes
+from semstruct.models.geometric_prior import DepthErrorModel
+from semstruct.synth.plane_views import render_room_views, setup_cloud, setup_frames
+from semstruct.synth.rooms import random_room
+from semstruct.viz.plane_recording import plane_palette, plane_polygons
+
+
+@pytest.fixture(scope="module")
+def views():
+    rng = np.random.default_rng(0)
+    return render_room_views(random_room(rng), rng, 30, 64, 48)
+
+
+def test_setup_frames_follow_the_setups(views):
+    rng = np.random.default_rng(1)
+    k = views.keyframes
+    assert len(setup_frames(k, "single", rng)) == 1
+    sparse = setup_frames(k, "sparse", rng, n_views=3)
+    assert len(sparse) == 3 and np.all(np.diff(sparse) > 0) and set(sparse) <= set(k)
+    video = setup_frames(k, "video", rng, video_keyframes=4)
+    positions = np.searchsorted(k, video)
+    assert np.array_equal(positions, np.arange(positions[0], positions[0] + min(4, len(k))))
+    with pytest.raises(ValueError, match="setup must be"):
+        setup_frames(k, "stereo", rng)
+
+
+def test_perfect_depth_cloud_lies_on_its_gt_planes_and_scores_perfectly(views):
+    rng = np.random.default_rng(2)
+    frames = setup_frames(views.keyframes, "sparse", rng, n_views=2)
+    truth = setup_cloud(views, frames, DepthErrorModel(strength=0.0), rng, stride=2, max_points=1500)
+    planar = truth.plane_ids > 0
+    plane = views.scene.planes[truth.plane_ids[planar] - 1]
+    assert np.abs(np.sum(truth.points[planar] * plane[:, :3], axis=1) - plane[:, 3]).max() < 1e-4
+    scores = evaluate_planes(truth, views.scene.planes, truth.plane_ids, views.scene.planes, truth)
+    assert scores["voi"] == pytest.approx(0.0, abs=1e-9) and scores["ri"] == pytest.approx(1.0)
+    assert scores["precision"] == 1.0 and scores["recall"] == 1.0 and scores["mask_iou"] == pytest.approx(1.0)
+    assert scores["chamfer"] == pytest.approx(0.0, abs=1e-6) and scores["fscore"] == 1.0
+
+
+def test_project_to_planes_and_polygons():
+    planes = np.array([[0.0, 0.0, 1.0, 1.0]])
+    points = np.array([[0.0, 0, 1.2], [1, 0, 0.9], [0, 1, 1.0], [1, 1, 1.1], [5, 5, 5]])
+    labels = np.array([1, 1, 1, 1, 0])
+    projected = project_to_planes(points, labels, planes)
+    assert projected.shape == (4, 3) and np.allclose(projected[:, 2], 1.0)
+    vertices, triangles, ids = plane_polygons(points, labels, planes)
+    assert len(vertices) == 4 and len(triangles) == 2 and set(ids) == {1}
+    assert plane_palette(3).shape == (4, 3) and tuple(plane_palette(3)[0]) == (128, 128, 128)
