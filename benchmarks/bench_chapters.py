@@ -17,9 +17,9 @@ from pathlib import Path
 
 from semstruct.chapters import CHAPTERS
 from semstruct.run import run_chapter
+from results_file import publish
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = Path(__file__).parent / "results" / "chapters.md"
 
 
 def scratch_copy(dst: Path) -> Path:
@@ -45,9 +45,7 @@ def main(chapters: list[str]) -> int:
                 rows.append(f"| {chapter} | {profile} | {seconds:.1f} | {budget:.0f} | {'yes' if seconds <= budget else 'NO'} |")
                 print(rows[-1], flush=True)
     text = "# Chapter run times (2-core CPU budgets)\n\n" + "\n".join(rows) + "\n"
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
-    print(text)
+    publish(text, "chapters")
     return 0 if ok else 1
 
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import random
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pyransac3d
@@ -36,6 +35,7 @@ import pyransac3d
 from semstruct.geometry import plane_fitting
 from semstruct.geometry.plane_fitting import FitterParams, lightweight_plane_fit
 from semstruct.metrics.segmentation import plane_segmentation_metrics
+from results_file import publish
 
 SEED = 20240307
 N_FRAMES = 20
@@ -48,7 +48,6 @@ PYRANSAC_ITERATIONS = (1000, 100)
 GATED_ITERATIONS = 1000
 REPEATS = 3
 MIN_SPEEDUP = 5.0
-OUT = Path(__file__).parent / "results" / "plane_fitting.md"
 
 
 def _boxes(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,9 +190,7 @@ def main() -> int:
         f"Pass (>= {MIN_SPEEDUP:.0f}x faster than maxIteration={GATED_ITERATIONS} at <= VOI and >= SC): {ok}",
     ]
     text = "\n".join(lines) + "\n"
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(text, "plane_fitting")
     return 0 if ok else 1
 
 

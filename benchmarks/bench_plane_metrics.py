@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from skimage.metrics import variation_of_information
@@ -26,6 +25,7 @@ from sklearn.metrics import rand_score
 
 from semstruct.metrics.geometry import geometry_metrics, voxel_down_sample
 from semstruct.metrics.segmentation import plane_segmentation_metrics
+from results_file import publish
 
 SEED = 20250101
 N_VERTICES = 200_000
@@ -34,7 +34,6 @@ REPEATS, REF_REPEATS = 51, 5
 N_POINTS = 100_000
 MAX_MS = 10.0
 MAX_ERROR = 1e-9
-OUT = Path(__file__).parent / "results" / "plane_metrics.md"
 
 
 def timed(fn, *args, repeats: int, **kw):
@@ -106,9 +105,7 @@ def main() -> int:
         f"Result: {'PASS' if ok else 'FAIL'} (limit {MAX_MS:.0f} ms, tolerance {MAX_ERROR:g}).",
     ]
     text = "\n".join(lines) + "\n"
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    publish(text, "plane_metrics")
     return 0 if ok else 1
 
 

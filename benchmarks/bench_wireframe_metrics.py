@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from semstruct.geometry.wireframe import Wireframe
 from semstruct.metrics.wireframe import edge_iou, standard_metrics
 from semstruct.synth.buildings import random_building, random_scene
+from results_file import publish
 
 SEED = 20250101
 N_BUILDINGS = 10
@@ -33,7 +33,6 @@ RADII = (0.5, 0.1)
 FAST_METHODS = ("voxel", "points")
 MIN_SPEEDUP = 20.0
 MAX_ERROR = 0.01
-OUT = Path(__file__).parent / "results" / "wireframe_metrics.md"
 
 
 def perturbed(w: Wireframe, rng: np.random.Generator, sigma: float) -> Wireframe:
@@ -128,9 +127,7 @@ def main() -> int:
     iou_rows, ok = iou_comparison(building_pairs)
     lines += iou_rows
     text = "\n".join(lines)
-    print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text + "\n")
+    publish(text, "wireframe_metrics")
     if not ok:
         print("FAILED: a fast edge IoU method missed its speed or accuracy target", file=sys.stderr)
         return 1

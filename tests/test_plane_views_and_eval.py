@@ -49,3 +49,23 @@ def test_project_to_planes_and_polygons():
     vertices, triangles, ids = plane_polygons(points, labels, planes)
     assert len(vertices) == 4 and len(triangles) == 2 and set(ids) == {1}
     assert plane_palette(3).shape == (4, 3) and tuple(plane_palette(3)[0]) == (128, 128, 128)
+
+
+def test_random_room_views_redraws_rooms_that_cannot_be_walked(monkeypatch):
+    import semstruct.synth.plane_views as pv
+
+    calls = {"n": 0}
+    real = pv.render_room_views
+
+    def flaky(scene, rng, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] < 3:
+            raise ValueError("could not find a free walkthrough path; the room is too cluttered")
+        return real(scene, rng, *args, **kwargs)
+
+    monkeypatch.setattr(pv, "render_room_views", flaky)
+    views = pv.random_room_views(np.random.default_rng(5), 10, 32, 24)
+    assert calls["n"] == 3 and len(views.frames) == 10
+    monkeypatch.setattr(pv, "render_room_views", lambda *a, **k: (_ for _ in ()).throw(ValueError("too cluttered")))
+    with pytest.raises(ValueError, match="no walkable room in 2 attempts"):
+        pv.random_room_views(np.random.default_rng(5), 10, 32, 24, attempts=2)

@@ -16,7 +16,7 @@ import numpy as np
 from semstruct.models.geometric_prior import DepthErrorModel, PointCloud, observe
 from semstruct.models.ominiplane import aggregate
 from semstruct.render.raycast import RGBDFrame, default_intrinsics, render_sequence
-from semstruct.synth.rooms import PlaneScene
+from semstruct.synth.rooms import PlaneScene, random_room
 from semstruct.synth.trajectories import select_keyframes, walkthrough
 
 
@@ -47,6 +47,24 @@ def render_room_views(
     poses = walkthrough(scene, rng, n_frames)
     frames = render_sequence(scene, K, poses, width, height, depth_noise=depth_noise, rng=rng, progress=progress)
     return RoomViews(scene, K, poses, frames, select_keyframes(poses))
+
+
+def random_room_views(
+    rng: np.random.Generator, n_frames: int, width: int, height: int, *, depth_noise: float = 0.0, attempts: int = 20
+) -> RoomViews:
+    """A random room and its rendered walkthrough; a room too cluttered to walk through is redrawn.
+
+    Raises:
+        ValueError: if ``attempts`` rooms in a row admit no free walkthrough.
+    """
+    for _ in range(attempts):
+        scene = random_room(rng)
+        try:
+            return render_room_views(scene, rng, n_frames, width, height, depth_noise=depth_noise)
+        except ValueError as err:
+            if "too cluttered" not in str(err):
+                raise
+    raise ValueError(f"no walkable room in {attempts} attempts")
 
 
 def frame_cloud(

@@ -1,0 +1,14 @@
+"""Where benchmarks report: stdout and ``benchmarks/results/<name>.md`` (generated, not in git)."""
+
+from pathlib import Path
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def publish(text: str, name: str) -> Path:
+    """Print ``text`` and write it to ``benchmarks/results/<name>.md``."""
+    print(text)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / f"{name}.md"
+    path.write_text(text.rstrip("\n") + "\n")
+    return path
