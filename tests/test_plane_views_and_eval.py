@@ -69,3 +69,24 @@ def test_random_room_views_redraws_rooms_that_cannot_be_walked(monkeypatch):
     monkeypatch.setattr(pv, "render_room_views", lambda *a, **k: (_ for _ in ()).throw(ValueError("too cluttered")))
     with pytest.raises(ValueError, match="no walkable room in 2 attempts"):
         pv.random_room_views(np.random.default_rng(5), 10, 32, 24, attempts=2)
+
+
+def test_observe_setups_and_evaluate_items_with_a_perfect_predictor(views):
+    from semstruct.analysis.plane_eval import evaluate_items
+    from semstruct.synth.plane_views import observe_setups
+
+    setups = [("single view", "single", 1), ("sparse view (2)", "sparse", 2)]
+    items = observe_setups([views], setups, DepthErrorModel(strength=0.0), np.random.default_rng(3), stride=2, max_points=800, video_keyframes=5)
+    assert [it["setup"] for it in items] == ["single view", "sparse view (2)"] and len(items[1]["frames"]) == 2
+    seen = []
+
+    def perfect(cloud, rng):
+        seen.append(rng.integers(1 << 30))
+        return views.scene.planes, cloud.plane_ids
+
+    table, predictions = evaluate_items(items, [views.scene.planes], perfect, seed=7)
+    assert list(table["setup"]) == ["single view", "sparse view (2)"] and len(predictions) == 2
+    assert np.allclose(table["ri"], 1.0) and np.allclose(table["voi"], 0.0, atol=1e-9)
+    # item i always gets the generator seeded (seed, i)
+    evaluate_items(items, [views.scene.planes], perfect, seed=7)
+    assert seen[:2] == seen[2:] and seen[0] != seen[1]

@@ -8,9 +8,11 @@ pixels projected onto their GT planes (Chamfer distance and the NeuralRecon geom
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from semstruct.metrics.geometry import geometry_metrics
 from semstruct.metrics.planes import chamfer_distance, mask_iou, plane_precision_recall
@@ -83,3 +85,35 @@ def evaluate_planes(
         "recall_geo": geo["recall"],
         "fscore": geo["fscore"],
     }
+
+
+Prediction = tuple[np.ndarray, np.ndarray]
+
+
+def evaluate_items(
+    items: Sequence[dict],
+    gt_planes: Sequence[np.ndarray],
+    predict: Callable[[PointCloud, np.random.Generator], Prediction],
+    seed: int,
+    settings: PlaneEvalSettings = PlaneEvalSettings(),
+) -> tuple[pd.DataFrame, list[Prediction]]:
+    """Predict and score every observed cloud.
+
+    Args:
+        items: dicts with ``scene`` (index into ``gt_planes``), ``setup``, ``cloud`` and
+            ``truth`` (see :func:`semstruct.synth.plane_views.observe_setups`).
+        gt_planes: (G, 4) planes of each scene.
+        predict: ``(cloud, rng) -> (planes, labels)``; item ``i`` gets the generator seeded
+            ``(seed, i)``, so two methods or variants see the same random state per item.
+
+    Returns:
+        One row per item (``setup, scene, planes`` and every metric of
+        :func:`evaluate_planes`) and the predictions in item order.
+    """
+    rows, predictions = [], []
+    for i, item in enumerate(items):
+        planes, labels = predict(item["cloud"], np.random.default_rng((seed, i)))
+        predictions.append((planes, labels))
+        scores = evaluate_planes(item["cloud"], planes, labels, gt_planes[item["scene"]], item["truth"], settings)
+        rows.append({"setup": item["setup"], "scene": item["scene"], "planes": len(planes), **scores})
+    return pd.DataFrame(rows), predictions

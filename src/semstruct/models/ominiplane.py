@@ -230,6 +230,20 @@ def detection_guided_ransac(
     return compact_labels(np.array(planes).reshape(-1, 4), labels, settings.min_points)
 
 
+def ominiplane_predict(
+    net: PlaneQueryNet,
+    cloud: PointCloud,
+    n_semantic: int,
+    rng: np.random.Generator,
+    settings: RansacSettings,
+    *,
+    use_normals: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The whole OminiPlane prediction of one cloud: masks (Eq. 7.3), then detection-guided RANSAC (Eqs. 7.4–7.6)."""
+    mask_prob, plane_prob = predict_masks(net, cloud, n_semantic, use_normals=use_normals)
+    return detection_guided_ransac(cloud.points, mask_prob, plane_prob, rng, settings)
+
+
 def compact_labels(planes: np.ndarray, labels: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Drop planes left with fewer than ``min_points`` labelled points and renumber the rest 1..K."""
     counts = np.bincount(labels, minlength=len(planes) + 1)[1:]

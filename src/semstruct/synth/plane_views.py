@@ -104,3 +104,33 @@ def setup_cloud(
 ) -> PointCloud:
     """Eq. (7.2): the aggregated cloud of the given frames, thinned to ``max_points``."""
     return aggregate([frame_cloud(views, int(i), errors, rng, stride) for i in frames], max_points, rng)
+
+
+def observe_setups(
+    views_list: list[RoomViews],
+    setups: list[tuple[str, str, int]],
+    errors: DepthErrorModel,
+    rng: np.random.Generator,
+    *,
+    stride: int,
+    max_points: int,
+    video_keyframes: int,
+) -> list[dict]:
+    """Every room in every setup: the prior's cloud and the same frames with perfect depth.
+
+    Args:
+        setups: ``(name, kind, n_views)`` with ``kind`` as in :func:`setup_frames`.
+
+    Returns:
+        Dicts with ``scene`` (index into ``views_list``), ``setup`` (name), ``frames``,
+        ``cloud`` (through ``errors``) and ``truth`` (perfect depth, the reference surface).
+    """
+    perfect = DepthErrorModel(strength=0.0)
+    items = []
+    for scene, views in enumerate(views_list):
+        for name, kind, n_views in setups:
+            frames = setup_frames(views.keyframes, kind, rng, n_views=max(n_views, 1), video_keyframes=video_keyframes)
+            cloud = setup_cloud(views, frames, errors, rng, stride=stride, max_points=max_points)
+            truth = setup_cloud(views, frames, perfect, rng, stride=stride, max_points=max_points)
+            items.append({"scene": scene, "setup": name, "frames": frames, "cloud": cloud, "truth": truth})
+    return items
