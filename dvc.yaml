@@ -45,6 +45,29 @@ stages:
     plots:
       - reports/ch7_omniplane/plots
 
+  ch6_cuts:
+    cmd: semstruct run ch6_cuts
+    deps:
+      - notebooks/ch6_cuts.ipynb
+      - src/semstruct
+    params:
+      - profile
+      - profiles
+      - ch6_cuts
+    outs:
+      - reports/ch6_cuts/ch6_cuts.ipynb
+      - reports/ch6_cuts/ch6_cuts.rrd
+      - reports/ch6_cuts/cut_model.pt
+      - reports/ch6_cuts/figures
+      - reports/ch6_cuts/tables
+      - reports/ch6_cuts/videos
+      - reports/ch6_cuts/claims.json
+      - reports/ch6_cuts/run.json
+    metrics:
+      - reports/ch6_cuts/metrics.json
+    plots:
+      - reports/ch6_cuts/plots
+
   report:
     cmd: semstruct report
     deps:
@@ -54,6 +77,8 @@ stages:
       - reports/ch7_wireframes/run.json
       - reports/ch7_omniplane/claims.json
       - reports/ch7_omniplane/run.json
+      - reports/ch6_cuts/claims.json
+      - reports/ch6_cuts/run.json
     outs:
       - reports/README.md
 
@@ -77,3 +102,11 @@ plots:
       x: step
       y: loss
       title: "§7.1 detection-query training loss"
+  - reports/ch6_cuts/plots/score_vs_offset_start.csv:
+      x: offset
+      y: mean
+      title: "Fig. 6.6 mean start score against the clip's offset after the cut"
+  - reports/ch6_cuts/plots/score_vs_offset_end.csv:
+      x: offset
+      y: mean
+      title: "Fig. 6.6 mean end score against the clip's offset before the cut"

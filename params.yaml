@@ -25,6 +25,16 @@ profiles:
       video_keyframes: 10
       epochs: 3
       ablation_queries: [4]
+    ch6_cuts:
+      n_videos: 6
+      takes_per_video: 2
+      take_seconds: 24.0
+      n_clips: [3, 4]
+      width: 0.125
+      epochs: 1
+      batch_size: 8
+      curriculum: [1]
+      n_raw_takes: 1
   default: {}
   paper:
     ch7_wireframes:
@@ -43,6 +53,19 @@ profiles:
       query_width: 256
       epochs: 50
       ablation_queries: [25, 50, 100]
+    ch6_cuts:
+      n_videos: 4000
+      fps: 24.0
+      size: 112
+      actor_scale: 1.0
+      width: 1.0
+      lr: 0.1
+      epochs: 50
+      batch_size: 32
+      projection_dim: 128
+      curriculum: [5, 10, 20]
+      n_raw_takes: 100
+      stride: 3
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:
@@ -103,3 +126,37 @@ ch7_omniplane:
   ablation_queries: [8, 48]
   ablation_prior_strength: [0.0, 2.0]
   ablation_no_normals: true
+
+# Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
+ch6_cuts:
+  seed: 0
+  n_videos: 40
+  takes_per_video: 3
+  take_seconds: 40.0
+  fps: 16.0
+  size: 32
+  actor_scale: 1.8
+  clip_seconds: [4.0, 10.0]
+  n_clips: [4, 6]
+  editor_noise: 0.1
+  test_fraction: 0.2
+  val_fraction: 0.2
+  negatives_per_cut: 1.0
+  negative_distance_s: 2.0
+  soft_per_cut: 1
+  flow_method: farneback
+  width: 0.25
+  epochs: 6
+  patience: 3
+  batch_size: 16
+  lr: 0.01
+  momentum: 0.9
+  temperature: 0.07
+  projection_dim: 64
+  curriculum: [1, 2, 4]
+  n_raw_takes: 6
+  peak: 0.9
+  valley: 0.1
+  n_pairs: 20
+  stride: 2
+  min_gap_s: 1.0

@@ -235,12 +235,14 @@ def clip_tensor(
         raise ValueError(f"indices must be a non-empty 1-D array within [0, {len(frames)})")
     out: dict[str, torch.Tensor] = {}
     if "rgb" in channels:
-        rgb = np.asarray(frames)[idx].astype(np.float32) / 255.0
-        out["rgb"] = torch.from_numpy(rgb).permute(3, 0, 1, 2).contiguous()
+        # Transposed in numpy: torch's multi-threaded permute-copy is slow on small clips.
+        rgb = np.asarray(frames)[idx].transpose(3, 0, 1, 2).astype(np.float32) / 255.0
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb))
     if "flow" in channels:
         if flow is None:
             raise ValueError("the flow channel needs flow")
-        out["flow"] = torch.from_numpy(np.asarray(flow, np.float32)[idx] / FLOW_SCALE_PX).permute(3, 0, 1, 2).contiguous()
+        scaled = np.asarray(flow, np.float32)[idx].transpose(3, 0, 1, 2) / FLOW_SCALE_PX
+        out["flow"] = torch.from_numpy(np.ascontiguousarray(scaled))
     if "mask" in channels:
         if labels is None:
             raise ValueError("the mask channel needs labels")
@@ -300,15 +302,15 @@ def input_channels(channels: Sequence[str]) -> int:
 def collate(clips: Sequence[Mapping[str, torch.Tensor | float]]) -> dict[str, torch.Tensor]:
     """Stack clip dicts into a dict batch: each tensor key gains a leading batch axis.
 
-    ``"target"`` (a float or a 0-d tensor, the soft probability of the positive class)
-    becomes ``[B] float32``; other keys must hold tensors of equal shape across clips.
+    ``"target"`` (a float, the soft probability of the positive class, or a length-K
+    class distribution) becomes ``[B] float32`` (or ``[B, K]``); other keys must hold tensors of equal shape across clips.
     """
     if not clips:
         raise ValueError("no clips to collate")
     batch: dict[str, torch.Tensor] = {}
     for key in clips[0]:
         if key == "target":
-            batch[key] = torch.tensor([float(c[key]) for c in clips], dtype=torch.float32)
+            batch[key] = torch.as_tensor(np.array([np.asarray(c[key], np.float32) for c in clips]))
         elif isinstance(clips[0][key], torch.Tensor):
             batch[key] = torch.stack([c[key] for c in clips])
     return batch

@@ -167,12 +167,23 @@ def _batches(n: int, batch_size: int, generator: torch.Generator | None) -> Iter
 
 
 def _target_probs(target: torch.Tensor) -> torch.Tensor:
-    """``[B]`` positive-class probabilities → ``[B, 2]`` (negative, positive) distributions."""
-    return torch.stack([1 - target, target], dim=1)
+    """``[B]`` positive-class probabilities → ``[B, 2]`` (negative, positive) distributions;
+    ``[B, K]`` class distributions (the 3-way model) pass through."""
+    return target if target.ndim == 2 else torch.stack([1 - target, target], dim=1)
 
 
 def _is_positive(target: torch.Tensor) -> torch.Tensor:
     return target >= _POSITIVE_THRESHOLD
+
+
+def _correct(logits: torch.Tensor, target: torch.Tensor, positive_class: int) -> int:
+    """Correct predictions in a batch. Binary targets ``[B]``: the clip is predicted positive
+    when the argmax is ``positive_class`` and is positive when its target is at least 0.5.
+    Distributions ``[B, K]``: the argmax of the logits must equal that of the target."""
+    predicted = logits.argmax(1)
+    if target.ndim == 2:
+        return int((predicted == target.argmax(1)).sum())
+    return int(((predicted == positive_class) == _is_positive(target)).sum())
 
 
 @torch.no_grad()
@@ -187,22 +198,33 @@ def _embed_clips(model: CutModel, clips: Sequence[Clip], batch_size: int) -> lis
 
 
 @torch.no_grad()
-def _evaluate(logits_fn: Callable, model: CutModel, items: Sequence[dict], batch_size: int) -> tuple[float, float]:
-    """Mean soft cross-entropy and accuracy of ``logits_fn`` over ``items``, in eval mode."""
+def _evaluate(
+    logits_fn: Callable, model: CutModel, items: Sequence[dict], batch_size: int, positive_class: int = 1
+) -> tuple[float, float]:
+    """Mean soft cross-entropy and accuracy (see :func:`_correct`) of ``logits_fn`` over ``items``, in eval mode."""
     model.eval()
     loss_sum, correct = 0.0, 0
     for idx in _batches(len(items), batch_size, None):
         batch = collate([items[i] for i in idx])
         logits = logits_fn(batch)
-        loss_sum += soft_cross_entropy(logits, _target_probs(batch["target"])).item() * len(idx)
-        correct += ((logits.argmax(1) == 1) == _is_positive(batch["target"])).sum().item()
+        target = batch["target"]
+        probs = _target_probs(target)
+        # A 3-way model scored on a binary task has no matching loss, only an accuracy.
+        if probs.shape[1] == logits.shape[1]:
+            loss_sum += soft_cross_entropy(logits, probs).item() * len(idx)
+        correct += _correct(logits, target, positive_class)
     return loss_sum / len(items), correct / len(items)
 
 
-def accuracy(model: CutModel, clips: Sequence[Clip], *, batch_size: int = 16) -> float:
+def accuracy(model: CutModel, clips: Sequence[Clip], *, batch_size: int = 16, positive_class: int = 1) -> float:
     """Fraction of ``clips`` whose predicted class (argmax of the logits, eval mode) matches
-    the target, a clip counting as positive when its soft target is at least 0.5 (Table 6.1)."""
-    return _evaluate(model, model, clips, batch_size)[1]
+    the target, a clip counting as positive when its soft target is at least 0.5 (Table 6.1).
+
+    For a 3-way model scored on one binary task, ``positive_class`` is that task's logit
+    (:data:`semstruct.analysis.cut_dataset.THREE_WAY_CLASSES`): the clip is predicted
+    positive when that class wins the argmax.
+    """
+    return _evaluate(model, model, clips, batch_size, positive_class)[1]
 
 
 def _early_stopping_step(val_loss: float, best: float, wait: int) -> tuple[bool, int]:
@@ -265,7 +287,7 @@ def train_classifier(
             loss.backward()
             optimizer.step()
             loss_sum += loss.item() * len(idx)
-            correct += ((logits.detach().argmax(1) == 1) == _is_positive(batch["target"])).sum().item()
+            correct += _correct(logits.detach(), batch["target"], 1)
         val_loss, val_acc = _evaluate(logits_fn, model, val_clips, batch_size)
         history.train_loss.append(loss_sum / len(train_clips))
         history.train_acc.append(correct / len(train_clips))

@@ -225,6 +225,7 @@ def generate_footage(
     height: int = 112,
     fps: float = 8.0,
     n_actors: tuple[int, int] = (1, 3),
+    actor_scale: float = 1.0,
 ) -> RawFootage:
     """Film one procedural take (see the module docstring for the scene and the rule).
 
@@ -234,12 +235,16 @@ def generate_footage(
         width, height: W, H of the frames in pixels.
         fps: frame rate; durations of motions are set in seconds, so they scale with it.
         n_actors: inclusive range of the number of actors.
+        actor_scale: multiplies the actors' height (0.28–0.4 of the frame height at 1);
+            larger values film closer shots, where actions stay visible at small frame sizes.
 
     Returns:
         ``RawFootage`` with frames ``(T, H, W, 3) uint8``, class maps ``(T, H, W) uint8``,
         suitability ``(T,)`` and motion states ``(T,)``.
     """
     fps = float(fps)
+    if not actor_scale > 0:
+        raise ValueError(f"actor_scale must be positive, got {actor_scale}")
     # The canvas is larger than the view so the camera can pan and zoom out inside it.
     wc, hc = round(width * 1.8), round(height * 1.5)
     # Horizon and floor lines are placed relative to the initial view so actors start in shot.
@@ -260,7 +265,7 @@ def generate_footage(
     ground = ground[rng.permutation(len(ground))]
     actors = []
     for k in range(n_act):
-        size = rng.uniform(0.28, 0.4) * height
+        size = rng.uniform(0.28, 0.4) * height * actor_scale
         actors.append(
             dict(
                 cls=int(rng.choice(_ACTOR_CLASSES)),
@@ -321,7 +326,8 @@ def generate_footage(
         arm_len = 0.38 * sz
         hand_x = sx + a["side"] * arm_len * np.sin(theta)
         hand_y = sy + arm_len * np.cos(theta)
-        limb = _segment_dist2(wx, wy, sx, sy, hand_x, hand_y) <= (0.035 * sz) ** 2
+        # At least 0.6 px thick, so a waving arm is still drawn in small frames.
+        limb = _segment_dist2(wx, wy, sx, sy, hand_x, hand_y) <= max(0.035 * sz, 0.6) ** 2
         mask = body | head | limb
         # Soft stripes that move with the actor give its interior texture for flow.
         shade = 0.88 + 0.12 * np.sin((wy - fy) * (6.0 / sz) * np.pi)
