@@ -130,7 +130,7 @@ ch7_omniplane:
 # Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
 ch6_cuts:
   seed: 0
-  n_videos: 40
+  n_videos: 48
   takes_per_video: 3
   take_seconds: 40.0
   fps: 16.0
@@ -140,13 +140,13 @@ ch6_cuts:
   n_clips: [4, 6]
   editor_noise: 0.1
   test_fraction: 0.2
-  val_fraction: 0.2
+  val_fraction: 0.3
   negatives_per_cut: 1.0
   negative_distance_s: 2.0
   soft_per_cut: 1
   flow_method: farneback
   width: 0.25
-  epochs: 6
+  epochs: 8
   patience: 3
   batch_size: 16
   lr: 0.01

@@ -154,3 +154,29 @@ def test_curriculum_boundaries():
             curriculum(0, bad)
     with pytest.raises(ValueError):
         curriculum(-1, schedule)
+
+
+def test_input_normalization_standardises_dense_channels_and_is_saved():
+    rng = np.random.default_rng(0)
+    clips = [
+        {"rgb": torch.rand(3, T, 8, 8) * 0.5 + 0.25, "flow": torch.from_numpy(0.02 * rng.standard_normal((2, T, 8, 8)).astype(np.float32)), "target": 0.0}
+        for _ in range(6)
+    ]
+    model = CutModel(("rgb", "flow"), width=0.125)
+    model.fit_input_normalization(clips)
+    batch = collate(clips)
+    x = model.inputs(batch)
+    np.testing.assert_allclose(x.mean(dim=(0, 2, 3, 4)).numpy(), 0.0, atol=1e-5)
+    np.testing.assert_allclose(x.std(dim=(0, 2, 3, 4)).numpy(), 1.0, atol=1e-4)
+    # Flow (std 0.02) and RGB (std 0.14) arrive at the same scale.
+    assert model.dense_std[3:].max() < 0.05 < model.dense_std[:3].min()
+    copy = CutModel(("rgb", "flow"), width=0.125)
+    copy.load_state_dict(model.state_dict())
+    torch.testing.assert_close(copy.inputs(batch), x)
+
+
+def test_mask_only_model_has_no_dense_statistics():
+    model = CutModel(("mask",), width=0.125)
+    assert model.dense_mean.numel() == 0
+    model.fit_input_normalization([{"labels": torch.zeros(T, 8, 8, dtype=torch.long), "target": 0.0}])
+    assert model.inputs({"labels": torch.zeros(1, T, 8, 8, dtype=torch.long)}).shape == (1, 3, T, 8, 8)

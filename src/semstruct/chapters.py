@@ -125,7 +125,7 @@ class Ch7OminiplaneParams(ChapterParams):
 class Ch6CutsParams(ChapterParams):
     """Chapter 6: learning where to cut from (simulated) edited videos."""
 
-    n_videos: int = Field(40, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
+    n_videos: int = Field(48, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
     takes_per_video: int = Field(3, ge=1, description="raw takes the editor cuts each video from")
     take_seconds: float = Field(40.0, ge=10.0, description="length of a raw take, seconds")
     fps: float = Field(16.0, gt=8.0, le=60.0, description="frame rate of the footage (> 8 so TA can resample)")
@@ -139,13 +139,13 @@ class Ch6CutsParams(ChapterParams):
     )
     editor_noise: Probability = Field(0.1, description="share of the editor's boundaries placed at random")
     test_fraction: float = Field(0.2, gt=0.0, lt=1.0, description="videos held out for testing")
-    val_fraction: float = Field(0.2, gt=0.0, lt=1.0, description="training videos used for early stopping")
+    val_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="training videos used for early stopping")
     negatives_per_cut: float = Field(1.0, gt=0.0, description="negative clips per detected cut")
     negative_distance_s: float = Field(2.0, ge=0.0, description="negatives keep this far from cuts (N of §6.4.1)")
     soft_per_cut: int = Field(1, ge=0, le=3, description="soft-labelled neighbours (0.5/0.25/0.125) per cut")
     flow_method: Literal["farneback", "dis"] = "farneback"
     width: float = Field(0.25, gt=0.0, le=1.0, description="R3D-18 width multiplier (paper: 1)")
-    epochs: int = Field(6, ge=1)
+    epochs: int = Field(8, ge=1)
     patience: int = Field(3, ge=1, description="early stopping patience (§6.4.3)")
     batch_size: int = Field(16, ge=2)
     lr: float = Field(0.01, gt=0.0, description="SGD learning rate (paper: 0.1)")

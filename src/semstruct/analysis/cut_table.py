@@ -17,7 +17,9 @@ import torch
 from semstruct.analysis.cut_dataset import THREE_WAY_CLASSES, three_way_clips
 from semstruct.models.cut_training import (
     MIN_DISTANCE_S,
+    ContrastiveHistory,
     CutModel,
+    TrainHistory,
     accuracy,
     curriculum,
     train_classifier,
@@ -59,7 +61,7 @@ class CutTrainSettings:
     """Optimisation settings shared by every row (§6.4.3)."""
 
     width: float = 0.25
-    epochs: int = 6
+    epochs: int = 8
     lr: float = 0.01
     momentum: float = 0.9
     batch_size: int = 16
@@ -92,12 +94,16 @@ class ClipSets:
 
 @dataclass
 class RowResult:
-    """Trained models and accuracies of one row: ``accuracy[(task, "train"|"test")]``."""
+    """Trained models, accuracies (``accuracy[(task, "train"|"test")]``) and training histories of one row.
+
+    ``history[task]`` is the :class:`TrainHistory` of a cross-entropy model or the
+    :class:`ContrastiveHistory` (SupCon losses, then the linear probe) of a contrastive one.
+    """
 
     spec: RowSpec
     models: dict[str, CutModel]
     accuracy: dict[tuple[str, str], float]
-    best_epoch: dict[str, int]
+    history: dict[str, TrainHistory | ContrastiveHistory]
     seconds: float
 
 
@@ -110,17 +116,18 @@ def _curriculum_clips(sets: ClipSets, task: str, schedule: Sequence[int]):
     return clips_for
 
 
-def _train_binary(spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings, progress: bool) -> tuple[CutModel, int]:
+def _train_binary(
+    spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings, progress: bool
+) -> tuple[CutModel, TrainHistory | ContrastiveHistory]:
     torch.manual_seed(s.seed)
     model = CutModel(spec.channels, width=s.width)
     common = dict(epochs=s.epochs, lr=s.lr, momentum=s.momentum, batch_size=s.batch_size, patience=s.patience, seed=s.seed, progress=progress)
     if spec.loss == "xe":
-        model, history = train_classifier(model, sets.fit[task], sets.val[task], **common)
-        return model, history.best_epoch
+        return train_classifier(model, sets.fit[task], sets.val[task], **common)
     missing = set(MIN_DISTANCE_S) - set(sets.negatives.get(task, {}))
     if missing:
         raise ValueError(f"contrastive rows need curriculum negatives for every difficulty; missing {sorted(missing)}")
-    model, history = train_contrastive(
+    return train_contrastive(
         model,
         _curriculum_clips(sets, task, s.curriculum),
         sets.val[task],
@@ -129,7 +136,6 @@ def _train_binary(spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings,
         temporal_augmentation=spec.temporal_augmentation,
         **common,
     )
-    return model, history.best_epoch
 
 
 def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, progress: bool = True) -> RowResult:
@@ -138,11 +144,11 @@ def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, prog
         raise ValueError(f"{spec.name}: loss must be 'xe', '3way' or 'ct', got {spec.loss!r}")
     t0 = time.perf_counter()
     models: dict[str, CutModel] = {}
-    best: dict[str, int] = {}
+    history: dict[str, TrainHistory | ContrastiveHistory] = {}
     if spec.loss == "3way":
         torch.manual_seed(settings.seed)
         model = CutModel(spec.channels, width=settings.width, n_outputs=len(THREE_WAY_CLASSES))
-        model, history = train_classifier(
+        model, history_3way = train_classifier(
             model,
             three_way_clips(sets.fit["start"], sets.fit["end"]),
             three_way_clips(sets.val["start"], sets.val["end"]),
@@ -155,13 +161,13 @@ def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, prog
             progress=progress,
         )
         models = {task: model for task in TASKS}
-        best = {task: history.best_epoch for task in TASKS}
+        history = {task: history_3way for task in TASKS}
     else:
         for task in TASKS:
-            models[task], best[task] = _train_binary(spec, sets, task, settings, progress)
+            models[task], history[task] = _train_binary(spec, sets, task, settings, progress)
     acc = {}
     for task in TASKS:
         positive_class = THREE_WAY_CLASSES.index(task) if spec.loss == "3way" else 1
         for split, clips in (("train", sets.train_eval[task]), ("test", sets.test[task])):
             acc[(task, split)] = accuracy(models[task], clips, batch_size=2 * settings.batch_size, positive_class=positive_class)
-    return RowResult(spec=spec, models=models, accuracy=acc, best_epoch=best, seconds=time.perf_counter() - t0)
+    return RowResult(spec=spec, models=models, accuracy=acc, history=history, seconds=time.perf_counter() - t0)

@@ -30,6 +30,7 @@ from tqdm.auto import tqdm
 
 from semstruct.models.cut_features import (
     CHANNELS,
+    DENSE_CHANNELS,
     MASK_OUT_CHANNELS,
     N_COCO_CLASSES,
     assemble_inputs,
@@ -105,13 +106,40 @@ class CutModel(nn.Module):
     ) -> None:
         super().__init__()
         self.channels = canonical_channels(channels)
-        self.mask_projection = MaskProjection(n_classes, MASK_OUT_CHANNELS) if "mask" in self.channels else None
+        self.mask_projection = None
+        if "mask" in self.channels:
+            self.mask_projection = MaskProjection(n_classes, MASK_OUT_CHANNELS)
+            # Unit-variance columns: the projected labels enter at the scale of the standardised RGB and flow.
+            nn.init.normal_(self.mask_projection.conv.weight)
+            nn.init.zeros_(self.mask_projection.conv.bias)
+        n_dense = sum(DENSE_CHANNELS[c] for c in self.channels if c in DENSE_CHANNELS)
+        # Per-channel standardisation of RGB and flow, set from training clips by fit_input_normalization.
+        self.register_buffer("dense_mean", torch.zeros(n_dense))
+        self.register_buffer("dense_std", torch.ones(n_dense))
         self.r3d = R3D18(in_channels=input_channels(self.channels), width=width, n_outputs=n_outputs, stem_pool=stem_pool)
 
+    @torch.no_grad()
+    def fit_input_normalization(self, clips: Sequence[Clip], *, max_clips: int = 256) -> None:
+        """Set the per-channel mean and standard deviation of the RGB and flow input from clips.
+
+        RGB lies in [0, 1] while flow is a fraction of a pixel per frame at small frame
+        sizes; concatenated raw, RGB would dominate the first convolution (Fig. 6.2), so
+        each dense channel is standardised with statistics of (the first ``max_clips`` of)
+        the training clips, as image models normalise with dataset statistics. The values
+        are buffers, saved and loaded with the weights.
+        """
+        if len(self.dense_mean) == 0 or not clips:
+            return
+        dense = assemble_inputs(collate(list(clips[:max_clips])), self.channels).dense
+        self.dense_mean.copy_(dense.mean(dim=(0, 2, 3, 4)))
+        self.dense_std.copy_(dense.std(dim=(0, 2, 3, 4)).clamp(min=1e-6))
+
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2."""
+        """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2 (RGB and flow standardised)."""
         parts = assemble_inputs(batch, self.channels)
-        tensors = [] if parts.dense is None else [parts.dense]
+        tensors = []
+        if parts.dense is not None:
+            tensors.append((parts.dense - self.dense_mean[:, None, None, None]) / self.dense_std[:, None, None, None])
         if self.mask_projection is not None:
             tensors.append(self.mask_projection(parts.labels))
         return torch.cat(tensors, dim=1)
@@ -265,6 +293,8 @@ def train_classifier(
     if not train_clips or not val_clips:
         raise ValueError("train_clips and val_clips must be non-empty")
     params = model.r3d.fc.parameters() if linear_probe else model.parameters()
+    if not linear_probe:
+        model.fit_input_normalization(train_clips)
     if linear_probe:
         train_clips = _embed_clips(model, train_clips, batch_size)
         val_clips = _embed_clips(model, val_clips, batch_size)
@@ -411,6 +441,7 @@ def train_contrastive(
     Returns the model (modified in place) and its :class:`ContrastiveHistory`.
     """
     clips_for: Callable[[int], Sequence[Clip]] = train_clips if callable(train_clips) else (lambda _: train_clips)
+    model.fit_input_normalization(clips_for(0))
     head = ProjectionHead(model.r3d.feat_dim, projection_dim)
     params = [p for name, p in model.named_parameters() if not name.startswith("r3d.fc.")]
     optimizer = torch.optim.SGD([*params, *head.parameters()], lr=lr, momentum=momentum)
