@@ -32,10 +32,13 @@ def test_claims_are_decided_by_the_measured_numbers(out):
         "contrastive_generalizes", "temporal_augmentation_helps", "flow_and_labels_help",
         "separate_beat_3way", "scores_peak_at_boundary", "peaks_agree_with_ground_truth",
     }
+    def beats(c):
+        return c["row"] - c["reference"] > c["margin"] > 0
+
     sep = claims["separate_beat_3way"]["measured"]
-    assert claims["separate_beat_3way"]["reproduced"] == all(v["separate"] > v["3-way"] for v in sep.values())
-    ta = claims["temporal_augmentation_helps"]["measured"]
-    assert claims["temporal_augmentation_helps"]["reproduced"] == (ta["CT w/ TA"] > ta["CT w/o TA"])
+    assert claims["separate_beat_3way"]["reproduced"] == all(beats(v) for v in sep.values())
+    assert claims["temporal_augmentation_helps"]["reproduced"] == beats(claims["temporal_augmentation_helps"]["measured"])
+    assert claims["flow_and_labels_help"]["reproduced"] == all(beats(v) for v in claims["flow_and_labels_help"]["measured"].values())
     assert "not people" in claims["peaks_agree_with_ground_truth"]["note"]
 
 
