@@ -39,6 +39,9 @@ def test_detection_scores_count_misses_and_false_alarms(videos):
     scores = cut_detection_scores([moved])
     n = len(v.true_cuts)
     assert scores["recall"] == pytest.approx((n - 1) / n) and scores["precision"] == pytest.approx((n - 1) / n)
+    missed = type(v)(**{**v.__dict__, "cuts": np.array([], np.int64)})
+    scores = cut_detection_scores([missed])
+    assert scores["recall"] == 0.0 and scores["precision"] == 1.0 and scores["n_detected"] == 0
 
 
 def test_task_clips_positives_sit_at_cuts_and_negatives_keep_away(videos):

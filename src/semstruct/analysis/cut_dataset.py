@@ -142,9 +142,7 @@ def cut_detection_scores(videos: Sequence[CutVideo], *, tolerance: int = 1) -> d
     """Precision and recall of detected against planted cuts, matched within ``tolerance`` frames."""
     n_true = n_detected = n_hit_true = n_hit_detected = 0
     for v in videos:
-        if len(v.true_cuts) == 0 and len(v.cuts) == 0:
-            continue
-        dist = np.abs(v.cuts[:, None] - v.true_cuts[None, :]) if len(v.cuts) and len(v.true_cuts) else np.zeros((len(v.cuts), len(v.true_cuts)))
+        dist = np.abs(v.cuts[:, None] - v.true_cuts[None, :])  # (detected, planted)
         n_true += len(v.true_cuts)
         n_detected += len(v.cuts)
         if dist.size:
