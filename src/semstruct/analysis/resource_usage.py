@@ -1,0 +1,57 @@
+"""Peak memory and wall time of a block of code (the Max Mem. and ms/keyframe columns of Table 2.1).
+
+The peak is the resident set size sampled every ``interval`` seconds by a background
+thread, minus the size when the block started: it counts numpy and torch allocations alike
+(``tracemalloc`` sees neither torch's allocator nor BLAS buffers). Blocks shorter than the
+sampling interval are measured at their end only.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+__all__ = ["Usage", "measure"]
+
+_PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * _PAGE
+
+
+@dataclass
+class Usage:
+    """Filled when the ``with`` block ends: ``seconds`` of wall time, ``peak_bytes`` above the starting RSS."""
+
+    seconds: float = 0.0
+    peak_bytes: int = 0
+
+
+@contextmanager
+def measure(interval: float = 0.005) -> Iterator[Usage]:
+    """``with measure() as usage: ...`` then read ``usage.seconds`` and ``usage.peak_bytes``."""
+    usage = Usage()
+    start_rss = _rss_bytes()
+    peak = [start_rss]
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.wait(interval):
+            peak[0] = max(peak[0], _rss_bytes())
+
+    thread = threading.Thread(target=sample, daemon=True)
+    thread.start()
+    start = time.perf_counter()
+    try:
+        yield usage
+    finally:
+        usage.seconds = time.perf_counter() - start
+        done.set()
+        thread.join()
+        usage.peak_bytes = max(peak[0], _rss_bytes()) - start_rss

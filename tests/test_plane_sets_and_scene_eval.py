@@ -1,0 +1,77 @@
+"""PlaneSet helpers, the Chapter 2 scene evaluation and the resource meter."""
+
+import numpy as np
+import pytest
+
+from semstruct.analysis.resource_usage import measure
+from semstruct.analysis.uniplane_eval import evaluate_scene, normal_errors
+from semstruct.geometry.plane_sets import PlaneSet, dense_plane_points, patch_mesh
+from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_scene
+
+
+def _floor_set(z=0.05):
+    xy = np.stack(np.meshgrid(np.arange(5) * 0.1, np.arange(4) * 0.1, indexing="ij"), -1).reshape(-1, 2)
+    points = np.c_[xy, np.full(len(xy), z)]
+    return PlaneSet(np.array([[0.0, 0, 1, 0]]), points, np.ones(len(points), np.int64), 0.1)
+
+
+def test_dense_points_lie_on_the_plane_and_tile_each_voxel():
+    points, labels = dense_plane_points(_floor_set(), per_side=2)
+    assert points.shape == (20 * 4, 3) and np.all(labels == 1)
+    np.testing.assert_allclose(points[:, 2], 0.0, atol=1e-12)
+    # a voxel's four samples sit ±a quarter edge around its centre
+    np.testing.assert_allclose(np.sort(np.abs(points[:4, :2] - [0, 0]).ravel()), np.full(8, 0.025), atol=1e-12)
+
+
+def test_patch_mesh_covers_one_voxel_square_per_point():
+    vertices, triangles, labels = patch_mesh(_floor_set())
+    assert vertices.shape == (80, 3) and triangles.shape == (40, 3) and np.all(labels == 1)
+    tri = vertices[triangles]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    np.testing.assert_allclose(area.sum(), 20 * 0.1**2)
+
+
+def test_plane_set_rejects_bad_labels():
+    with pytest.raises(ValueError, match="labels must lie in 0..1"):
+        PlaneSet(np.array([[0.0, 0, 1, 0]]), np.zeros((1, 3)), np.array([2]), 0.1)
+
+
+@pytest.fixture(scope="module")
+def room():
+    return make_fragment_scene(0, np.random.default_rng(5), FragmentSettings(max_fragments=1))
+
+
+def _oracle(room):
+    frag = room.fragments[0]
+    labels = frag.labels.reshape(-1)
+    keep = labels > 0
+    return PlaneSet(room.scene.planes, frag.centers()[keep], labels[keep], frag.voxel_size)
+
+
+def test_oracle_planes_score_well_and_empty_prediction_scores_zero(room):
+    good = evaluate_scene(_oracle(room), room, threshold=0.08)
+    assert good["fscore"] > 0.8 and good["sc"] > 0.7 and good["normal_error_deg"] < 15
+    empty = evaluate_scene(PlaneSet.empty(0.16), room, threshold=0.08)
+    assert empty["fscore"] == 0.0 and empty["comp"] == np.inf and empty["planes"] == 0
+
+
+def test_normal_error_of_a_tilted_copy_is_the_tilt(room):
+    oracle = _oracle(room)
+    angle = np.radians(20)
+    tilted = oracle.planes.copy()
+    # every plane normal rotated by 20° about an axis perpendicular to it
+    n = tilted[:, :3]
+    axis = np.cross(n, np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    tilted[:, :3] = np.cos(angle) * n + np.sin(angle) * np.cross(axis, n)
+    err = normal_errors(PlaneSet(tilted, oracle.points, oracle.labels, oracle.voxel_size), room)
+    base = normal_errors(oracle, room)
+    same = base < 1e-6
+    np.testing.assert_allclose(err[same], 20.0, atol=1e-6)
+
+
+def test_measure_sees_a_large_allocation():
+    with measure() as usage:
+        block = np.ones((2000, 2000))
+        block.sum()
+    assert usage.peak_bytes >= 0.9 * block.nbytes and usage.seconds > 0
