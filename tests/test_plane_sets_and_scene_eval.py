@@ -55,19 +55,18 @@ def test_oracle_planes_score_well_and_empty_prediction_scores_zero(room):
     assert empty["fscore"] == 0.0 and empty["comp"] == np.inf and empty["planes"] == 0
 
 
-def test_normal_error_of_a_tilted_copy_is_the_tilt(room):
+def test_normal_error_is_zero_where_the_transferred_plane_is_the_true_one_and_ignores_sign(room):
     oracle = _oracle(room)
-    angle = np.radians(20)
-    tilted = oracle.planes.copy()
-    # every plane normal rotated by 20° about an axis perpendicular to it
-    n = tilted[:, :3]
-    axis = np.cross(n, np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    tilted[:, :3] = np.cos(angle) * n + np.sin(angle) * np.cross(axis, n)
-    err = normal_errors(PlaneSet(tilted, oracle.points, oracle.labels, oracle.voxel_size), room)
-    base = normal_errors(oracle, room)
-    same = base < 1e-6
-    np.testing.assert_allclose(err[same], 20.0, atol=1e-6)
+    err = normal_errors(oracle, room)
+    points, labels = dense_plane_points(oracle)
+    from scipy.spatial import cKDTree
+
+    transferred = labels[cKDTree(points).query(room.gt_points)[1]]
+    same = transferred == room.gt_labels
+    assert same.mean() > 0.8
+    np.testing.assert_allclose(err[same], 0.0, atol=1e-5)
+    flipped = PlaneSet(-oracle.planes, oracle.points, oracle.labels, oracle.voxel_size)
+    np.testing.assert_allclose(normal_errors(flipped, room), err, atol=1e-5)
 
 
 def test_measure_sees_a_large_allocation():
