@@ -1,6 +1,29 @@
 # One stage per chapter notebook, then the report. A chapter stage is a copy of this block
 # with its name changed: deps are the notebook, the package and the chapter's parameters.
 stages:
+  ch2_uniplane:
+    cmd: semstruct run ch2_uniplane
+    deps:
+      - notebooks/ch2_uniplane.ipynb
+      - src/semstruct
+    params:
+      - profile
+      - profiles
+      - ch2_uniplane
+    outs:
+      - reports/ch2_uniplane/ch2_uniplane.ipynb
+      - reports/ch2_uniplane/ch2_uniplane.rrd
+      - reports/ch2_uniplane/figures
+      - reports/ch2_uniplane/tables
+      - reports/ch2_uniplane/models
+      - reports/ch2_uniplane/scannet
+      - reports/ch2_uniplane/claims.json
+      - reports/ch2_uniplane/run.json
+    metrics:
+      - reports/ch2_uniplane/metrics.json
+    plots:
+      - reports/ch2_uniplane/plots
+
   ch7_wireframes:
     cmd: semstruct run ch7_wireframes
     deps:
@@ -73,6 +96,8 @@ stages:
     deps:
       - src/semstruct/report
       - src/semstruct/chapters.py
+      - reports/ch2_uniplane/claims.json
+      - reports/ch2_uniplane/run.json
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
       - reports/ch7_omniplane/claims.json
@@ -84,6 +109,10 @@ stages:
 
 # Axes and titles of the curves the chapters write under reports/<chapter>/plots/.
 plots:
+  - reports/ch2_uniplane/plots/training_loss.csv:
+      x: epoch
+      y: loss
+      title: "Chapter 2 training loss of the four networks (Table 2.3)"
   - reports/ch7_wireframes/plots/scree.csv:
       x: factor
       y: variance_explained

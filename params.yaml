@@ -6,6 +6,16 @@ profile: default
 
 profiles:
   smoke:
+    ch2_uniplane:
+      n_train_rooms: 3
+      n_val_rooms: 2
+      max_fragments: 2
+      n_queries: 16
+      epochs: 2
+      sweep_depths: 24
+      texture_rooms: 1
+      texture_steps: 10
+      texture_resolution: 32
     ch7_wireframes:
       n_buildings: 6
       severities: [0.5, 1.0]
@@ -37,6 +47,25 @@ profiles:
       n_raw_takes: 1
   default: {}
   paper:
+    ch2_uniplane:
+      n_train_rooms: 1201
+      n_val_rooms: 100
+      max_fragments: 1000
+      width: 640
+      height: 480
+      voxel_size: 0.04
+      label_cutoff: 0.36
+      alpha: 1.0
+      feature_channels: 24
+      trunk_width: 64
+      embed_dim: 64
+      n_queries: 100
+      epochs: 50
+      lr: 0.001
+      texture_rooms: 100
+      texture_steps: 500
+      texture_resolution: 256
+      geometry_threshold: 0.05
     ch7_wireframes:
       n_buildings: 100
       property_trials: 100
@@ -66,6 +95,39 @@ profiles:
       curriculum: [5, 10, 20]
       n_raw_takes: 100
       stride: 3
+
+# Chapter 2 UniPlane (notebooks/ch2_uniplane.ipynb)
+ch2_uniplane:
+  seed: 0
+  n_train_rooms: 24
+  n_val_rooms: 8
+  max_fragments: 4
+  width: 80
+  height: 60
+  voxel_size: 0.16
+  label_cutoff: 0.32
+  val_b_shape: l_shaped
+  val_b_furniture: 7
+  alpha: 0.5
+  feature_channels: 16
+  trunk_width: 32
+  trunk_layers: 3
+  embed_dim: 32
+  n_queries: 48
+  decoder_layers: 2
+  epochs: 12
+  lr: 0.002
+  mnasnet_weights: null
+  occupancy_threshold: 0.5
+  class_threshold: 0.5
+  mask_threshold: 0.5
+  plane_params: query
+  ransac_threshold: 0.25
+  sweep_depths: 48
+  texture_rooms: 2
+  texture_steps: 60
+  texture_resolution: 64
+  geometry_threshold: 0.08
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:

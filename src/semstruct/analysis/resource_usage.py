@@ -2,12 +2,16 @@
 
 The peak is the resident set size sampled every ``interval`` seconds by a background
 thread, minus the size when the block started: it counts numpy and torch allocations alike
-(``tracemalloc`` sees neither torch's allocator nor BLAS buffers). Blocks shorter than the
-sampling interval are measured at their end only.
+(``tracemalloc`` sees neither torch's allocator nor BLAS buffers). Before the block starts,
+glibc's ``malloc_trim`` hands freed heap pages back to the system, so that memory freed by
+earlier work does not hide the block's own allocations. Blocks shorter than the sampling
+interval are measured at their end only.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import threading
 import time
@@ -18,6 +22,12 @@ from dataclasses import dataclass
 __all__ = ["Usage", "measure"]
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
+_LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+
+
+def _trim() -> None:
+    if hasattr(_LIBC, "malloc_trim"):
+        _LIBC.malloc_trim(0)
 
 
 def _rss_bytes() -> int:
@@ -37,6 +47,7 @@ class Usage:
 def measure(interval: float = 0.005) -> Iterator[Usage]:
     """``with measure() as usage: ...`` then read ``usage.seconds`` and ``usage.peak_bytes``."""
     usage = Usage()
+    _trim()
     start_rss = _rss_bytes()
     peak = [start_rss]
     done = threading.Event()
