@@ -45,6 +45,9 @@ def test_default_profile_keeps_the_section(raw):
         (lambda r: r["ch7_wireframes"].update(iou_method="exact"), "ch7_wireframes.iou_method = 'exact': Input should be 'points', 'voxel' or 'mesh'"),
         (lambda r: r["ch7_wireframes"].update(rankings_csv="no/such/file.csv"), "ch7_wireframes.rankings_csv = 'no/such/file.csv': Value error, file not found: no/such/file.csv"),
         (lambda r: r["ch7_wireframes"].update(wireframes_dir="."), "ch7_wireframes: Value error, wireframes_dir is set without rankings_csv"),
+        (lambda r: r["ch2_uniplane"].update(mnasnet_weights="no/mnasnet.pth"), "ch2_uniplane.mnasnet_weights = 'no/mnasnet.pth': Value error, file not found: no/mnasnet.pth"),
+        (lambda r: r["ch2_uniplane"].update(plane_params="mlp"), "ch2_uniplane.plane_params = 'mlp': Input should be 'query', 'voxels' or 'fit'"),
+        (lambda r: r["ch2_uniplane"].update(trunk_width=30), "ch2_uniplane.trunk_width = 30: Input should be a multiple of 4"),
     ],
 )
 def test_bad_values_name_key_value_and_allowed(raw, mutate, expected):

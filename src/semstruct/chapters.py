@@ -155,6 +155,13 @@ class Ch2UniplaneParams(ChapterParams):
     texture_resolution: int = Field(64, ge=4, description="texels per side of each plane chart")
     geometry_threshold: float = Field(0.08, gt=0.0, description="distance for Prec/Recall/F-score, metres (paper: 0.05 at 4 cm voxels)")
 
+    @field_validator("mnasnet_weights")
+    @classmethod
+    def _weights_exist(cls, value: str | None) -> str | None:
+        if value is not None and not Path(value).is_file():
+            raise ValueError(f"file not found: {value}")
+        return value
+
 
 class Ch6CutsParams(ChapterParams):
     """Chapter 6: learning where to cut from (simulated) edited videos."""
