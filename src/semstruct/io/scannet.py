@@ -25,14 +25,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from semstruct.io.rgbd_frames import frame_files, frame_path, list_ids, read_depth, read_rgb
+
 DEPTH_SHIFT = 1000.0
 """Depth PNG units per metre in the ScanNet raw export (millimetres)."""
 
 _FRAME_FOLDERS = {"color": ".jpg", "depth": ".png", "pose": ".txt"}
-_FRAME_STEM = re.compile(r"[0-9]+")
-# Pillow opens 16-bit greyscale PNGs as "I;16" (byte-order variants are equivalent here).
-_DEPTH_MODES = ("I;16", "I;16L", "I;16B")
-_MAX_LISTED = 10
 
 
 class ScanNetFormatError(ValueError):
@@ -64,13 +62,6 @@ class ScanNetScene:
     def __len__(self) -> int:
         return len(self.frame_ids)
 
-    def _frame_file(self, files: dict[int, Path], frame_id: int) -> Path:
-        if frame_id in self.skipped:
-            raise KeyError(f"{self.folder}: frame {frame_id} was skipped because its pose is not finite")
-        if frame_id not in files:
-            raise KeyError(f"{self.folder}: no frame {frame_id}")
-        return files[frame_id]
-
     def color(self, frame_id: int) -> np.ndarray:
         """Colour image of frame ``frame_id`` as an (H, W, 3) uint8 RGB array.
 
@@ -78,11 +69,7 @@ class ScanNetScene:
             KeyError: if the frame does not exist or was skipped.
             ScanNetFormatError: naming the file, if it is unreadable or not 8-bit RGB.
         """
-        path = self._frame_file(self._color_files, frame_id)
-        with _open_image(path) as image:
-            if image.mode != "RGB":
-                raise ScanNetFormatError(f"{path}: colour image must be 8-bit RGB, found mode {image.mode!r}")
-            return np.array(image)
+        return read_rgb(frame_path(self.folder, self._color_files, self.skipped, frame_id), ScanNetFormatError)
 
     def depth(self, frame_id: int) -> np.ndarray:
         """Depth map of frame ``frame_id`` as an (H', W') float32 array in metres, 0 = invalid.
@@ -92,30 +79,7 @@ class ScanNetScene:
             ScanNetFormatError: naming the file, if it is unreadable or not a 16-bit
                 single-channel image.
         """
-        path = self._frame_file(self._depth_files, frame_id)
-        with _open_image(path) as image:
-            if image.mode not in _DEPTH_MODES:
-                raise ScanNetFormatError(
-                    f"{path}: depth must be a 16-bit single-channel PNG (mode 'I;16'), found mode {image.mode!r}"
-                )
-            return np.array(image).astype(np.float32) / np.float32(DEPTH_SHIFT)
-
-
-def _open_image(path: Path) -> Image.Image:
-    """Open and fully decode an image, so a truncated file fails here and names itself."""
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing file")
-    try:
-        image = Image.open(path)
-    except (OSError, SyntaxError, ValueError) as exc:
-        raise ScanNetFormatError(f"{path}: unreadable image ({exc})") from exc
-    try:
-        image.load()
-    except (OSError, SyntaxError, ValueError) as exc:
-        # Pillow reports damaged files as OSError ("truncated"), SyntaxError ("broken PNG") or ValueError.
-        image.close()
-        raise ScanNetFormatError(f"{path}: unreadable image ({exc})") from exc
-    return image
+        return read_depth(frame_path(self.folder, self._depth_files, self.skipped, frame_id), ScanNetFormatError, DEPTH_SHIFT)
 
 
 def _read_matrix4(path: Path) -> np.ndarray:
@@ -143,29 +107,6 @@ def _read_matrix4(path: Path) -> np.ndarray:
     return np.array(matrix, dtype=np.float64)
 
 
-def _frame_files(folder: Path, name: str, suffix: str) -> dict[int, Path]:
-    """Map frame id -> file for ``folder/name/<i><suffix>``, ignoring unrelated files."""
-    subfolder = folder / name
-    if not subfolder.is_dir():
-        raise FileNotFoundError(f"{subfolder}: missing subfolder of the ScanNet scene")
-    files: dict[int, Path] = {}
-    for path in subfolder.iterdir():
-        if path.suffix.lower() != suffix or not _FRAME_STEM.fullmatch(path.stem):
-            continue
-        frame_id = int(path.stem)
-        if frame_id in files:
-            # Zero-padded and unpadded names of the same frame, e.g. "7.jpg" and "007.jpg".
-            raise ScanNetFormatError(f"{subfolder}: frame {frame_id} stored twice ({files[frame_id].name}, {path.name})")
-        files[frame_id] = path
-    return files
-
-
-def _list_ids(ids: set[int]) -> str:
-    ordered = sorted(ids)
-    text = ", ".join(map(str, ordered[:_MAX_LISTED]))
-    return text if len(ordered) <= _MAX_LISTED else f"{text}, ... ({len(ordered)} in total)"
-
-
 def read_scannet_scene(folder: str | Path) -> ScanNetScene:
     """Read a scene folder in the ScanNet raw export layout (SensReader, NeuralRecon).
 
@@ -191,7 +132,10 @@ def read_scannet_scene(folder: str | Path) -> ScanNetScene:
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder}: ScanNet scene folder not found")
-    files = {name: _frame_files(folder, name, suffix) for name, suffix in _FRAME_FOLDERS.items()}
+    files = {
+        name: frame_files(folder / name, re.compile(r"([0-9]+)" + re.escape(suffix), re.IGNORECASE), ScanNetFormatError, "ScanNet")
+        for name, suffix in _FRAME_FOLDERS.items()
+    }
     intrinsics = {}
     for name in ("intrinsic_color", "intrinsic_depth"):
         path = folder / "intrinsic" / f"{name}.txt"
@@ -203,7 +147,7 @@ def read_scannet_scene(folder: str | Path) -> ScanNetScene:
     if not all_ids:
         raise ScanNetFormatError(f"{folder}: no frames in color/, depth/ or pose/")
     gaps = [
-        f"{name}/ lacks frame(s) {_list_ids(all_ids - set(f))}" for name, f in files.items() if all_ids - set(f)
+        f"{name}/ lacks frame(s) {list_ids(all_ids - set(f))}" for name, f in files.items() if all_ids - set(f)
     ]
     if gaps:
         raise ScanNetFormatError(f"{folder}: mismatched frames: " + "; ".join(gaps))

@@ -1,0 +1,97 @@
+"""Frame files shared by the RGB-D folder layouts (ScanNet, Replica, Neural RGB-D).
+
+Each layout names its frames differently; all of them store 8-bit RGB colour images and
+16-bit single-channel depth PNGs, and all report a damaged file by naming it. ``error`` is
+the layout's own ``ValueError`` subclass.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+__all__ = ["DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "frame_files", "frame_path", "list_ids"]
+
+DEPTH_MODES = ("I;16", "I;16L", "I;16B")
+_MAX_LISTED = 10
+
+
+def open_image(path: Path, error: type[ValueError]) -> Image.Image:
+    """Open and fully decode an image, so a truncated file fails here and names itself."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: missing file")
+    try:
+        image = Image.open(path)
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise error(f"{path}: unreadable image ({exc})") from exc
+    try:
+        image.load()
+    except (OSError, SyntaxError, ValueError) as exc:
+        # Pillow reports damaged files as OSError ("truncated"), SyntaxError ("broken PNG") or ValueError.
+        image.close()
+        raise error(f"{path}: unreadable image ({exc})") from exc
+    return image
+
+
+def image_header_size(path: Path, error: type[ValueError]) -> tuple[int, int]:
+    """(width, height) from an image header, without decoding the pixels."""
+    try:
+        with Image.open(path) as image:
+            return image.size
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise error(f"{path}: unreadable image ({exc})") from exc
+
+
+def read_rgb(path: Path, error: type[ValueError]) -> np.ndarray:
+    """(H, W, 3) uint8 colour image; ``error`` names the file unless it is 8-bit RGB."""
+    with open_image(path, error) as image:
+        if image.mode != "RGB":
+            raise error(f"{path}: colour image must be 8-bit RGB, found mode {image.mode!r}")
+        return np.array(image)
+
+
+def read_depth(path: Path, error: type[ValueError], units_per_metre: float) -> np.ndarray:
+    """(H, W) float32 depth in metres (stored value / ``units_per_metre``, 0 = invalid) from a 16-bit PNG."""
+    with open_image(path, error) as image:
+        if image.mode not in DEPTH_MODES:
+            raise error(f"{path}: depth must be a 16-bit single-channel PNG (mode 'I;16'), found mode {image.mode!r}")
+        return (np.array(image).astype(np.float64) / units_per_metre).astype(np.float32)
+
+
+def frame_files(folder: Path, pattern: re.Pattern, error: type[ValueError], layout: str) -> dict[int, Path]:
+    """Map frame id → file for the names in ``folder`` that ``pattern`` matches (group 1 is the id).
+
+    Raises ``FileNotFoundError`` naming ``folder`` (a subfolder of a ``layout`` scene) when it
+    is missing, and ``error`` when one frame is stored under two names (e.g. ``7.jpg`` and ``007.jpg``).
+    """
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: missing subfolder of the {layout} scene")
+    files: dict[int, Path] = {}
+    for path in folder.iterdir():
+        match = pattern.fullmatch(path.name)
+        if match is None:
+            continue
+        frame_id = int(match.group(1))
+        if frame_id in files:
+            raise error(f"{folder}: frame {frame_id} stored twice ({files[frame_id].name}, {path.name})")
+        files[frame_id] = path
+    return files
+
+
+def frame_path(scene_folder: Path, files: dict[int, Path], skipped: list[int], frame_id: int) -> Path:
+    """The file of ``frame_id``; ``KeyError`` naming the scene if it was skipped or does not exist."""
+    if frame_id in skipped:
+        raise KeyError(f"{scene_folder}: frame {frame_id} was skipped because its pose is not finite")
+    if frame_id not in files:
+        raise KeyError(f"{scene_folder}: no frame {frame_id}")
+    return files[frame_id]
+
+
+def list_ids(ids: set[int]) -> str:
+    """The first ten ids, sorted, for an error message."""
+    ordered = sorted(ids)
+    text = ", ".join(map(str, ordered[:_MAX_LISTED]))
+    return text if len(ordered) <= _MAX_LISTED else f"{text}, ... ({len(ordered)} in total)"
