@@ -1,0 +1,181 @@
+"""Positional encodings of PlanarNeRF (§3.3.1): multi-resolution hash grid and one-blob.
+
+§3.3.1 adopts "hash and one-blob encoding for positional data" from Co-SLAM. Co-SLAM takes
+both from tiny-cuda-nn; this module is a pure-torch, CPU-friendly equivalent.
+
+:class:`HashGrid` is the Instant-NGP multi-resolution hash encoding (Müller et al. 2022):
+``L`` levels with resolutions growing geometrically from ``base_resolution`` to
+``finest_resolution`` by the factor ``b = exp((ln N_max − ln N_min) / (L − 1))`` (the
+``per_level_scale`` of Co-SLAM ``model/encodings.py``), a table of ``T = 2**log2_table``
+entries of ``F`` features per level, the eight corners of a point's cell looked up by the
+spatial hash ``(x·1 ⊕ y·2654435761 ⊕ z·805459861) mod T`` (or directly, when the level's
+``(N + 1)³`` vertices fit in ``T``, as tiny-cuda-nn does) and trilinearly interpolated.
+Points are normalised to ``[0, 1]³`` by the scene bounds first, as Co-SLAM does before its
+tcnn encodings (``model/scene_rep.py`` ``run_network``).
+
+:func:`one_blob` is the one-blob encoding (Müller et al. 2019, "Neural importance
+sampling"): each coordinate in ``[0, 1]`` rasterises a Gaussian of standard deviation
+``1 / bins`` into ``bins`` equal bins (the Gaussian's mass in each bin). tiny-cuda-nn uses a
+quartic kernel as a cheap stand-in for the Gaussian; the encodings agree in shape.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+__all__ = ["HashGrid", "one_blob", "normalize_points", "level_resolutions"]
+
+# Instant-NGP's spatial hash primes; the first is 1 so neighbouring x share cache lines.
+_PRIMES = (1, 2654435761, 805459861)
+# The eight corners of a unit cell, (8, 3), bit d of corner k is its offset along axis d.
+_CORNERS = torch.tensor([[(k >> d) & 1 for d in range(3)] for k in range(8)], dtype=torch.long)
+
+
+def normalize_points(x: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+    """World points ``(..., 3)`` mapped to ``[0, 1]³`` by ``bounds`` ``(2, 3)`` (min row, max row); clamped."""
+    lo, hi = bounds[0], bounds[1]
+    return ((x - lo) / (hi - lo)).clamp(0.0, 1.0)
+
+
+def level_resolutions(levels: int, base_resolution: int, finest_resolution: int) -> list[int]:
+    """Grid resolution ``N_l = floor(N_min · b**l)`` of each level, ``b = (N_max / N_min)**(1 / (L − 1))``."""
+    if levels == 1:
+        return [int(base_resolution)]
+    b = math.exp((math.log(finest_resolution) - math.log(base_resolution)) / (levels - 1))
+    # The epsilon keeps N_max itself from rounding down to N_max − 1.
+    return [int(math.floor(base_resolution * b**level + 1e-6)) for level in range(levels)]
+
+
+def one_blob(x: torch.Tensor, bins: int = 16) -> torch.Tensor:
+    """One-blob encoding ``(N, D · bins)`` of normalised coordinates ``x`` ``(N, D)`` in ``[0, 1]``.
+
+    Feature ``d · bins + k`` is the mass of the Gaussian ``N(x_d, (1 / bins)²)`` inside bin
+    ``[k / bins, (k + 1) / bins]`` (Co-SLAM's ``pos: {enc: OneBlob, n_bins: 16}``). The
+    encoding is smooth in ``x`` and activates about three neighbouring bins.
+    """
+    edges = torch.linspace(0.0, 1.0, bins + 1, dtype=x.dtype, device=x.device)  # (bins + 1,)
+    sigma = 1.0 / bins
+    cdf = 0.5 * (1.0 + torch.erf((edges - x[..., None]) / (sigma * math.sqrt(2.0))))  # (N, D, bins + 1)
+    return (cdf[..., 1:] - cdf[..., :-1]).reshape(*x.shape[:-1], x.shape[-1] * bins)
+
+
+class HashGrid(nn.Module):
+    """Multi-resolution hash encoding of world points ``(N, 3)`` → features ``(N, L · F)``.
+
+    Parameters
+    ----------
+    bounds : (2, 3) array-like
+        Scene box, first row the minimum corner, second the maximum; points are normalised
+        by it (and clamped to it).
+    levels, features : int
+        ``L`` levels of ``F`` features each (Co-SLAM / tcnn: 16 and 2).
+    log2_table : int
+        ``log2 T`` of the per-level table. Co-SLAM uses 16 (Replica) to 19 (ScanNet); the
+        default 14 keeps a CPU model small.
+    base_resolution, finest_resolution : int
+        ``N_min`` and ``N_max``. Co-SLAM sets ``N_max = max extent / voxel_sdf``.
+    init_scale : float
+        Table entries start uniform in ``[−init_scale, init_scale]`` (Instant-NGP: 1e-4).
+
+    The table of all levels is one parameter ``embeddings`` ``(Σ_l T_l, F)``, level ``l``
+    at rows ``offsets[l]:offsets[l + 1]``; a level that needs fewer than ``T`` rows for a
+    dense grid gets only those.
+    """
+
+    def __init__(
+        self,
+        bounds,
+        levels: int = 16,
+        features: int = 2,
+        log2_table: int = 14,
+        base_resolution: int = 16,
+        finest_resolution: int = 256,
+        init_scale: float = 1e-4,
+    ):
+        super().__init__()
+        bounds_t = torch.as_tensor(bounds, dtype=torch.float32).reshape(2, 3)
+        if not bool((bounds_t[1] > bounds_t[0]).all()):
+            raise ValueError(f"bounds must have max > min on every axis, got {bounds_t.tolist()}")
+        if finest_resolution < base_resolution:
+            raise ValueError(f"finest_resolution {finest_resolution} < base_resolution {base_resolution}")
+        self.register_buffer("bounds", bounds_t)
+        self.levels, self.features, self.table_size = int(levels), int(features), 1 << int(log2_table)
+        res = level_resolutions(self.levels, base_resolution, finest_resolution)
+        sizes = [min(self.table_size, (r + 1) ** 3) for r in res]
+        self.register_buffer("resolutions", torch.tensor(res, dtype=torch.long))
+        self.register_buffer("dense", torch.tensor([(r + 1) ** 3 <= self.table_size for r in res]))
+        self.register_buffer("offsets", torch.tensor([0, *torch.tensor(sizes).cumsum(0).tolist()], dtype=torch.long))
+        self.register_buffer("primes", torch.tensor(_PRIMES, dtype=torch.long))
+        self.register_buffer("corners", _CORNERS.clone())
+        self.embeddings = nn.Parameter(torch.empty(int(self.offsets[-1]), self.features).uniform_(-init_scale, init_scale))
+
+    @property
+    def out_dim(self) -> int:
+        """``L · F``."""
+        return self.levels * self.features
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        """World points ``(..., 3)`` → ``[0, 1]³``."""
+        return normalize_points(x, self.bounds)
+
+    def _indices(self, cells: torch.Tensor) -> torch.Tensor:
+        """Table rows ``(N, L, 8)`` of the integer corner coordinates ``cells`` ``(N, L, 8, 3)``."""
+        res1 = (self.resolutions + 1)[None, :, None]  # (1, L, 1)
+        dense_idx = cells[..., 0] + res1 * (cells[..., 1] + res1 * cells[..., 2])
+        h = cells * self.primes
+        hashed = torch.bitwise_xor(torch.bitwise_xor(h[..., 0], h[..., 1]), h[..., 2]) & (self.table_size - 1)
+        local = torch.where(self.dense[None, :, None], dense_idx, hashed)
+        return local + self.offsets[:-1][None, :, None]
+
+    def encode_normalized(self, u: torch.Tensor) -> torch.Tensor:
+        """Features ``(N, L · F)`` of normalised points ``u`` ``(N, 3)`` in ``[0, 1]³``.
+
+        Equivalent to looking up :meth:`_indices` of the eight corners and weighting them
+        trilinearly, but the per-axis terms (index contribution and weight) are computed
+        for the two corner offsets only and combined by broadcasting (corner ``k`` =
+        ``4 z + 2 y + x``), which is ~4× cheaper than working on ``(N, L, 8, 3)``.
+        """
+        n = u.shape[0]
+        res_f = self.resolutions.to(u.dtype)  # (L,)
+        pos = u[:, None, :] * res_f[None, :, None]  # (N, L, 3), vertex coordinates in [0, N_l]
+        # Clamping the cell to N_l − 1 puts u = 1 at the far face of the last cell (frac = 1).
+        cell_f = torch.minimum(pos.floor(), (res_f - 1)[None, :, None]).clamp_min(0)
+        frac = pos - cell_f
+        cell = cell_f.long()
+        two = torch.arange(2, device=u.device)
+        ax = cell[..., None] + two  # (N, L, 3, 2): coordinate of offset 0/1 along each axis
+        nd = int(self.dense.sum())  # dense levels are the coarse ones, levels[:nd]
+        parts = []
+        if nd:
+            r1 = (self.resolutions[:nd] + 1)[None, :, None, None, None]
+            a = ax[:, :nd]
+            idx = (a[:, :, 2, :, None, None] * r1 + a[:, :, 1, None, :, None]) * r1 + a[:, :, 0, None, None, :]
+            parts.append(idx.reshape(n, nd, 8))
+        if nd < self.levels:
+            h = ax[:, nd:] * self.primes[None, None, :, None]  # (N, L − nd, 3, 2)
+            idx = torch.bitwise_xor(torch.bitwise_xor(h[:, :, 2, :, None, None], h[:, :, 1, None, :, None]), h[:, :, 0, None, None, :])
+            parts.append((idx & (self.table_size - 1)).reshape(n, self.levels - nd, 8))
+        rows = torch.cat(parts, dim=1) + self.offsets[:-1][None, :, None]  # (N, L, 8)
+        wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2)
+        w = (wa[:, :, 2, :, None, None] * wa[:, :, 1, None, :, None] * wa[:, :, 0, None, None, :]).reshape(n, self.levels, 8)
+        # index_select's backward (index_add) is the cheapest scatter on CPU.
+        feats = self.embeddings.index_select(0, rows.reshape(-1)).reshape(n, self.levels, 8, self.features)
+        return (w[..., None] * feats).sum(2).reshape(n, self.out_dim)
+
+    def _encode_reference(self, u: torch.Tensor) -> torch.Tensor:
+        """Straightforward ``(N, L, 8, 3)`` version of :meth:`encode_normalized`, for tests."""
+        res = self.resolutions.to(u.dtype)[None, :, None]
+        pos = u[:, None, :] * res
+        cell = torch.minimum(pos.floor().long(), self.resolutions[None, :, None] - 1).clamp_min(0)
+        frac = pos - cell.to(u.dtype)
+        c = self.corners.to(u.dtype)
+        w = (frac[:, :, None, :] * c + (1.0 - frac[:, :, None, :]) * (1.0 - c)).prod(-1)
+        feats = self.embeddings[self._indices(cell[:, :, None, :] + self.corners)]
+        return (w[..., None] * feats).sum(2).reshape(u.shape[0], self.out_dim)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Features ``(N, L · F)`` of world points ``x`` ``(N, 3)``."""
+        return self.encode_normalized(self.normalize(x))
