@@ -1,0 +1,34 @@
+"""Chapter 4's object set on disk: one transforms.json folder per object."""
+
+import numpy as np
+import pytest
+
+from semstruct.io.nerf_transforms import read_transforms, read_transforms_extra
+from semstruct.render.object_views import orbit_pose
+from semstruct.synth.object_dataset import write_object_dataset
+
+
+def test_objects_are_written_and_read_back_with_their_captions_and_angles(tmp_path):
+    folders = write_object_dataset(tmp_path, 3, 4, size=16, seed=1, progress=False)
+    assert [f.name for f in folders] == ["object_0000", "object_0001", "object_0002"]
+    images, poses, K = read_transforms(folders[0])
+    assert images.shape == (4, 16, 16, 4) and poses.shape == (4, 4, 4)
+    top, frames = read_transforms_extra(folders[0])
+    assert top["caption"].split()[0] in ("a", "an") and top["category"] in top["caption"]
+    # each stored pose is the orbit camera of its stored angles
+    for pose, frame in zip(poses, frames):
+        assert -10.0 <= frame["elevation"] <= 60.0
+        np.testing.assert_allclose(pose, orbit_pose(frame["azimuth"], frame["elevation"]), atol=1e-9)
+    # the object covers part of every image, not all of it
+    coverage = (images[..., 3] > 0).mean(axis=(1, 2))
+    assert np.all((coverage > 0.05) & (coverage < 0.95))
+
+
+def test_same_seed_same_data_and_bad_arguments(tmp_path):
+    a = write_object_dataset(tmp_path / "a", 1, 2, size=16, seed=3, progress=False)[0]
+    b = write_object_dataset(tmp_path / "b", 1, 2, size=16, seed=3, progress=False)[0]
+    np.testing.assert_array_equal(read_transforms(a)[0], read_transforms(b)[0])
+    with pytest.raises(ValueError, match="unknown categories"):
+        write_object_dataset(tmp_path / "c", 1, 1, categories=("dragon",))
+    with pytest.raises(ValueError, match="views >= 1"):
+        write_object_dataset(tmp_path / "d", 1, 0)
