@@ -84,3 +84,30 @@ def test_fast_path_matches_reference():
     u = torch.rand(300, 3)
     u[:5] = torch.tensor([0.0, 1.0, 0.5])
     torch.testing.assert_close(g.encode_normalized(u), g._encode_reference(u))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fast_path_table_gradient_matches_reference(threads):
+    """The hand-written backward of the fast path gives the reference's table gradient, at 1 and 2 intra-op threads."""
+    torch.set_num_threads(threads)
+    g = HashGrid(BOUNDS, levels=8, log2_table=10, base_resolution=4, finest_resolution=128, init_scale=1.0)
+    u = torch.rand(300, 3)
+    u[:5] = torch.tensor([0.0, 1.0, 0.5])
+    up = torch.randn(300, g.out_dim)
+    (g.encode_normalized(u) * up).sum().backward()
+    fast = g.embeddings.grad.clone()
+    g.embeddings.grad = None
+    (g._encode_reference(u) * up).sum().backward()
+    torch.testing.assert_close(fast, g.embeddings.grad)
+
+
+def test_point_gradient_path_matches_reference():
+    """With ``u`` requiring grad the differentiable path is used; values and point gradients match the reference."""
+    g = HashGrid(BOUNDS, levels=8, log2_table=10, base_resolution=4, finest_resolution=128, init_scale=1.0)
+    u = torch.rand(200, 3).requires_grad_()
+    a = g.encode_normalized(u)
+    (ga,) = torch.autograd.grad(a.pow(2).sum(), u)
+    b = g._encode_reference(u)
+    (gb,) = torch.autograd.grad(b.pow(2).sum(), u)
+    torch.testing.assert_close(a, b)
+    torch.testing.assert_close(ga, gb, rtol=1e-4, atol=1e-4)  # float32 sums in another order

@@ -56,10 +56,66 @@ def one_blob(x: torch.Tensor, bins: int = 16) -> torch.Tensor:
     ``[k / bins, (k + 1) / bins]`` (Co-SLAM's ``pos: {enc: OneBlob, n_bins: 16}``). The
     encoding is smooth in ``x`` and activates about three neighbouring bins.
     """
-    edges = torch.linspace(0.0, 1.0, bins + 1, dtype=x.dtype, device=x.device)  # (bins + 1,)
-    sigma = 1.0 / bins
-    cdf = 0.5 * (1.0 + torch.erf((edges - x[..., None]) / (sigma * math.sqrt(2.0))))  # (N, D, bins + 1)
-    return (cdf[..., 1:] - cdf[..., :-1]).reshape(*x.shape[:-1], x.shape[-1] * bins)
+    # Bin mass = Φ(upper edge) − Φ(lower edge), Φ(t) = (1 + erf((t − x) / (σ√2))) / 2, σ = 1 / bins;
+    # the constant halves cancel in the difference, and the scale is applied to the (D,) and
+    # (bins + 1,) factors rather than to the (N, D, bins + 1) grid.
+    scale = bins / math.sqrt(2.0)
+    edges = torch.linspace(0.0, scale, bins + 1, dtype=x.dtype, device=x.device)  # (bins + 1,)
+    erf = torch.erf(edges - (x * scale)[..., None])  # (N, D, bins + 1)
+    return (0.5 * (erf[..., 1:] - erf[..., :-1])).reshape(*x.shape[:-1], x.shape[-1] * bins)
+
+
+class _WeightedGather(torch.autograd.Function):
+    """Trilinear lookup ``(N, L · F)`` from corner-major rows and weights; gradient for ``table`` only.
+
+    ``rows`` and ``weights`` are ``(L, 8, N)``: level ``l``, corner ``k``, point ``n``
+    (points innermost, so every elementwise op runs over long contiguous rows). Rows of the
+    first ``nd`` (dense) levels index ``table`` directly; rows of the hashed levels index
+    ``table[hashed_start:]``. Output feature ``l · F + f`` of point ``n`` is
+    ``Σ_k weights[l, k, n] · table[rows[l, k, n], f]``.
+
+    Per feature column ``f`` the forward is a 1-D gather of the column (``index_select``)
+    and a weighted sum over the corners; the backward is the matching 1-D scatter
+    (``index_add_``) of ``weights · grad``, one feature column at a time.
+    """
+
+    @staticmethod
+    def forward(ctx, table, rows, weights, nd, hashed_start):
+        n_levels, _, n = rows.shape
+        n_rows, n_feat = table.shape
+        ctx.save_for_backward(rows, weights)
+        ctx.meta = (n_rows, n_feat, nd, hashed_start)
+        cols = table.detach().t().contiguous()  # (F, T): each feature column contiguous
+        out = torch.empty(n_levels, n_feat, n, dtype=weights.dtype, device=weights.device)  # (L, F, N)
+
+        g = torch.empty_like(weights)
+        for f in range(n_feat):
+            if nd:
+                torch.index_select(cols[f], 0, rows[:nd].reshape(-1), out=g[:nd].view(-1))
+            if nd < n_levels:
+                torch.index_select(cols[f, hashed_start:], 0, rows[nd:].reshape(-1), out=g[nd:].view(-1))
+            torch.sum(g.mul_(weights), dim=1, out=out[:, f])
+        # Column l · F + f of the result is out[l, f]: a transposed view, no copy (mm takes it as is).
+        return out.view(n_levels * n_feat, n).t()
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        if not ctx.needs_input_grad[0]:
+            return None, None, None, None, None
+        rows, weights = ctx.saved_tensors
+        n_rows, n_feat, nd, hashed_start = ctx.meta
+        n_levels, _, n = rows.shape
+        g = grad_out.to(weights.dtype).t().reshape(n_levels, n_feat, n).transpose(0, 1).contiguous()  # (F, L, N)
+        grad = torch.zeros(n_feat, n_rows, dtype=weights.dtype, device=weights.device)
+
+        buf = torch.empty_like(weights)
+        for f in range(n_feat):
+            src = torch.mul(weights, g[f][:, None, :], out=buf)
+            if nd:
+                grad[f].index_add_(0, rows[:nd].reshape(-1), src[:nd].reshape(-1))
+            if nd < n_levels:
+                grad[f, hashed_start:].index_add_(0, rows[nd:].reshape(-1), src[nd:].reshape(-1))
+        return grad.t().contiguous().to(grad_out.dtype), None, None, None, None
 
 
 class HashGrid(nn.Module):
@@ -134,20 +190,87 @@ class HashGrid(nn.Module):
         """Features ``(N, L · F)`` of normalised points ``u`` ``(N, 3)`` in ``[0, 1]³``.
 
         Equivalent to looking up :meth:`_indices` of the eight corners and weighting them
-        trilinearly, but the per-axis terms (index contribution and weight) are computed
-        for the two corner offsets only and combined by broadcasting (corner ``k`` =
-        ``4 z + 2 y + x``), which is ~4× cheaper than working on ``(N, L, 8, 3)``.
+        trilinearly (:meth:`_encode_reference`). The per-axis terms (index contribution and
+        weight) are computed for the two corner offsets only and combined by broadcasting
+        (corner ``k`` = ``4 z + 2 y + x``). When ``u`` needs no gradient (rendering and
+        training: the sample points are data) and has the table's dtype, rows and weights
+        are built corner-major, ``(L, 8, N)`` in int32 (:meth:`_rows_and_weights`), and the
+        lookup is :class:`_WeightedGather` (1-D gathers per feature column, a hand-written
+        scatter-add backward for the table only). Otherwise the differentiable
+        :meth:`_encode_differentiable` is used. The result may be a transposed
+        (non-contiguous) view.
         """
+        if (u.requires_grad and torch.is_grad_enabled()) or u.dtype != self.embeddings.dtype:
+            return self._encode_differentiable(u)
+        with torch.no_grad():
+            rows, w = self._rows_and_weights(u)  # (L, 8, N) each
+        nd = int(self._level_rows()[-1])
+        return _WeightedGather.apply(self.embeddings, rows, w, nd, self._level_rows()[nd])
+
+    def _level_rows(self) -> list[int]:
+        """``offsets`` as Python ints, with the number of dense levels appended (cached)."""
+        cached = getattr(self, "_offsets_list", None)
+        if cached is None:
+            cached = self._offsets_list = [*(int(v) for v in self.offsets.tolist()), int(self.dense.sum())]
+        return cached
+
+    def _rows_and_weights(self, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Corner-major table rows ``(L, 8, N)`` and trilinear weights ``(L, 8, N)`` of ``u`` ``(N, 3)`` (no autograd).
+
+        Corner ``k = 4 z + 2 y + x``. Rows of the dense levels ``[:nd]`` are rows of
+        ``embeddings``; rows of the hashed levels are relative to ``offsets[nd]``: the
+        hashed levels are ``T`` rows each, so level ``nd + j`` starts ``j · T`` after it,
+        which has no bits in common with a hash ``< T`` and is XOR-ed in with the ``y, z``
+        terms instead of added over all eight corners. Rows are int32 when every
+        intermediate fits (always for CPU-sized tables): the hash needs only its low
+        ``log2 T`` bits, so each prime is reduced mod ``T`` and ``c · (p mod T) < 2**31``.
+        """
+        n, nl = u.shape[0], self.levels
+        offsets = self._level_rows()
+        nd = offsets[-1]  # dense levels are the coarse ones, levels[:nd]
+        mask = self.table_size - 1
+        small = (int(self.resolutions.max()) + 1) * mask < 2**31 and offsets[nl] < 2**31
+        itype = torch.int32 if small else torch.long
+        res_f = self.resolutions.to(u.dtype)[:, None, None]  # (L, 1, 1)
+        pos = u.t()[None] * res_f  # (L, 3, N), vertex coordinates in [0, N_l]
+        # Clamping the cell to N_l − 1 puts u = 1 at the far face of the last cell (frac = 1).
+        cell_f = torch.minimum(pos.floor(), res_f - 1).clamp_min_(0)
+        frac = pos.sub_(cell_f)
+        ax = torch.empty(nl, 3, 2, n, dtype=itype, device=u.device)  # (L, 3, 2, N): coordinate of offset 0/1 along each axis
+        ax[:, :, 0].copy_(cell_f)
+        torch.add(ax[:, :, 0], 1, out=ax[:, :, 1])
+        rows = torch.empty(nl, 2, 2, 2, n, dtype=itype, device=u.device)  # (L, z, y, x, N)
+        if nd:
+            r1 = (self.resolutions[:nd] + 1).to(itype)[:, None, None]
+            a = ax[:nd]
+            zy = (a[:, 2] * (r1 * r1))[:, :, None] + (a[:, 1] * r1)[:, None, :]  # (nd, 2, 2, N)
+            x = a[:, 0] + self.offsets[:nd].to(itype)[:, None, None]  # (nd, 2, N)
+            torch.add(zy[:, :, :, None], x[:, None, None], out=rows[:nd])
+        if nd < nl:
+            primes = (self.primes & mask).to(itype)  # p mod T: same low bits of the product
+            h = (ax[nd:] * primes[:, None, None]).bitwise_and_(mask)  # (L − nd, 3, 2, N)
+            zy = torch.bitwise_xor(h[:, 2, :, None], h[:, 1, None, :])  # (L − nd, 2, 2, N)
+            level_start = torch.arange(nl - nd, dtype=itype, device=u.device) * self.table_size
+            zy.bitwise_or_(level_start[:, None, None, None])
+            torch.bitwise_xor(zy[:, :, :, None], h[:, 0, None, None], out=rows[nd:])
+        wa = torch.empty(nl, 3, 2, n, dtype=u.dtype, device=u.device)  # (L, 3, 2, N): weights of offset 0/1
+        torch.sub(1.0, frac, out=wa[:, :, 0])
+        wa[:, :, 1].copy_(frac)
+        w = torch.empty(nl, 2, 2, 2, n, dtype=u.dtype, device=u.device)
+        torch.mul((wa[:, 2, :, None] * wa[:, 1, None, :])[:, :, :, None], wa[:, 0, None, None], out=w)
+        return rows.view(nl, 8, n), w.view(nl, 8, n)
+
+    def _encode_differentiable(self, u: torch.Tensor) -> torch.Tensor:
+        """:meth:`encode_normalized` with autograd through ``u`` too (index_select + weighted sum)."""
         n = u.shape[0]
         res_f = self.resolutions.to(u.dtype)  # (L,)
         pos = u[:, None, :] * res_f[None, :, None]  # (N, L, 3), vertex coordinates in [0, N_l]
-        # Clamping the cell to N_l − 1 puts u = 1 at the far face of the last cell (frac = 1).
         cell_f = torch.minimum(pos.floor(), (res_f - 1)[None, :, None]).clamp_min(0)
         frac = pos - cell_f
         cell = cell_f.long()
         two = torch.arange(2, device=u.device)
         ax = cell[..., None] + two  # (N, L, 3, 2): coordinate of offset 0/1 along each axis
-        nd = int(self.dense.sum())  # dense levels are the coarse ones, levels[:nd]
+        nd = int(self.dense.sum())
         parts = []
         if nd:
             r1 = (self.resolutions[:nd] + 1)[None, :, None, None, None]
@@ -161,7 +284,6 @@ class HashGrid(nn.Module):
         rows = torch.cat(parts, dim=1) + self.offsets[:-1][None, :, None]  # (N, L, 8)
         wa = torch.stack([1.0 - frac, frac], dim=-1)  # (N, L, 3, 2)
         w = (wa[:, :, 2, :, None, None] * wa[:, :, 1, None, :, None] * wa[:, :, 0, None, None, :]).reshape(n, self.levels, 8)
-        # index_select's backward (index_add) is the cheapest scatter on CPU.
         feats = self.embeddings.index_select(0, rows.reshape(-1)).reshape(n, self.levels, 8, self.features)
         return (w[..., None] * feats).sum(2).reshape(n, self.out_dim)
 

@@ -83,8 +83,29 @@ def _mlp(in_dim: int, hidden: int, out_dim: int, layers: int) -> nn.Sequential:
     for i in range(layers):
         mods.append(nn.Linear(dims[i], dims[i + 1], bias=False))
         if i < layers - 1:
-            mods.append(nn.ReLU())
+            mods.append(nn.ReLU(inplace=True))  # on the fresh linear output: saves an (N, hidden) copy
     return nn.Sequential(*mods)
+
+
+def _mlp_on_parts(mlp: nn.Sequential, *parts: torch.Tensor) -> torch.Tensor:
+    """``mlp(torch.cat(parts, -1))`` without the concatenation.
+
+    The first (bias-free) layer is the sum of one matmul per part with the matching column
+    block of its weight, so no ``(N, Σ dims)`` input is built and, in the backward, no input
+    gradient is computed for a part that needs none (the one-blob encoding, a detached
+    feature) — only the weight gradients.
+    """
+    first = mlp[0]
+    h, start = None, 0
+    for p in parts:
+        term = F.linear(p, first.weight[:, start : start + p.shape[-1]])
+        h = term if h is None else h + term
+        start += p.shape[-1]
+    if start != first.in_features:
+        raise ValueError(f"parts have {start} features, the first layer takes {first.in_features}")
+    for layer in mlp[1:]:
+        h = layer(h)
+    return h
 
 
 def _finest_resolution(bounds: torch.Tensor, voxel_sdf: float) -> int:
@@ -135,15 +156,16 @@ class PlanarNeRFField(nn.Module):
     def _geometry(self, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         u = self.grid.normalize(flat)
         pos = one_blob(u, self.config.n_bins)
-        out = self.sdf_net(torch.cat([self.grid.encode_normalized(u), pos], dim=-1))
+        out = _mlp_on_parts(self.sdf_net, self.grid.encode_normalized(u), pos)
         return out[:, :1], out[:, 1:], pos
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """``{"sdf" (...), "geo" (..., 15), "rgb" (..., 3) in (0, 1), "plane_logits" (..., C)}`` at points ``(..., 3)``."""
         lead = x.shape[:-1]
         sdf, geo, pos = self._geometry(x.reshape(-1, 3))
-        rgb = torch.sigmoid(self.color_net(torch.cat([pos, geo], dim=-1)))
+        rgb = torch.sigmoid(_mlp_on_parts(self.color_net, pos, geo))
         geo_p = geo.detach() if self.block_plane_gradients else geo
+        # Called as a module (not split like the others): its hooks time it (planarnerf_online).
         logits = self.plane_net(torch.cat([pos, geo_p], dim=-1))
         return {
             "sdf": sdf.reshape(lead),
