@@ -26,11 +26,12 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import frame_files, frame_path, image_header_size, list_ids, read_depth, read_rgb
+from semstruct.io.rgbd_frames import RGBDFrames, frame_files, image_header_size, list_ids
 
 REPLICA_DEPTH_SCALE = 6553.5
 """Depth PNG units per metre in NICE-SLAM's Replica export (``png_depth_scale``)."""
@@ -50,7 +51,7 @@ class ReplicaFormatError(ValueError):
 
 
 @dataclass(frozen=True)
-class ReplicaScene:
+class ReplicaScene(RGBDFrames):
     """A Replica scene folder (NICE-SLAM layout) with frames loaded lazily by frame id.
 
     Attributes:
@@ -74,27 +75,11 @@ class ReplicaScene:
     _color_files: dict[int, Path] = field(repr=False)
     _depth_files: dict[int, Path] = field(repr=False)
 
-    def __len__(self) -> int:
-        return len(self.frame_ids)
+    format_error: ClassVar[type[ValueError]] = ReplicaFormatError
 
-    def color(self, frame_id: int) -> np.ndarray:
-        """Colour image of frame ``frame_id`` as an (H, W, 3) uint8 RGB array.
-
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            ReplicaFormatError: naming the file, if it is unreadable or not 8-bit RGB.
-        """
-        return read_rgb(frame_path(self.folder, self._color_files, self.skipped, frame_id), ReplicaFormatError)
-
-    def depth(self, frame_id: int) -> np.ndarray:
-        """Depth map of frame ``frame_id`` as an (H, W) float32 array in metres, 0 = invalid.
-
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            ReplicaFormatError: naming the file, if it is unreadable or not a 16-bit
-                single-channel image.
-        """
-        return read_depth(frame_path(self.folder, self._depth_files, self.skipped, frame_id), ReplicaFormatError, self.depth_scale)
+    @property
+    def depth_units_per_metre(self) -> float:
+        return self.depth_scale
 
 
 def _read_trajectory(path: Path) -> np.ndarray:

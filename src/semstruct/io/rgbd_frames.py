@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from PIL import Image
 
-__all__ = ["DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "frame_files", "frame_path", "list_ids"]
+__all__ = ["RGBDFrames", "DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "frame_files", "frame_path", "list_ids"]
 
 DEPTH_MODES = ("I;16", "I;16L", "I;16B")
 _MAX_LISTED = 10
@@ -95,3 +96,36 @@ def list_ids(ids: set[int]) -> str:
     ordered = sorted(ids)
     text = ", ".join(map(str, ordered[:_MAX_LISTED]))
     return text if len(ordered) <= _MAX_LISTED else f"{text}, ... ({len(ordered)} in total)"
+
+
+class RGBDFrames:
+    """Lazy frame access shared by the scene classes of the layouts (a mixin for dataclasses).
+
+    A subclass has the fields ``folder``, ``frame_ids``, ``skipped``, ``_color_files`` and
+    ``_depth_files`` (frame id → file), the class attribute ``format_error`` (its
+    ``ValueError`` subclass) and ``depth_units_per_metre``.
+    """
+
+    format_error: ClassVar[type[ValueError]]
+
+    def __len__(self) -> int:
+        return len(self.frame_ids)
+
+    def color(self, frame_id: int) -> np.ndarray:
+        """Colour image of frame ``frame_id`` as an (H, W, 3) uint8 RGB array.
+
+        Raises:
+            KeyError: if the frame does not exist or was skipped.
+            format_error: naming the file, if it is unreadable or not 8-bit RGB.
+        """
+        return read_rgb(frame_path(self.folder, self._color_files, self.skipped, frame_id), self.format_error)
+
+    def depth(self, frame_id: int) -> np.ndarray:
+        """Depth map of frame ``frame_id`` as an (H, W) float32 array in metres, 0 = invalid.
+
+        Raises:
+            KeyError: if the frame does not exist or was skipped.
+            format_error: naming the file, if it is unreadable or not a 16-bit single-channel image.
+        """
+        path = frame_path(self.folder, self._depth_files, self.skipped, frame_id)
+        return read_depth(path, self.format_error, self.depth_units_per_metre)

@@ -21,11 +21,12 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import frame_files, frame_path, list_ids, read_depth, read_rgb
+from semstruct.io.rgbd_frames import RGBDFrames, frame_files, list_ids
 
 DEPTH_SHIFT = 1000.0
 """Depth PNG units per metre in the ScanNet raw export (millimetres)."""
@@ -38,7 +39,7 @@ class ScanNetFormatError(ValueError):
 
 
 @dataclass
-class ScanNetScene:
+class ScanNetScene(RGBDFrames):
     """A ScanNet raw-export scene folder with frames loaded lazily by frame id.
 
     Attributes:
@@ -59,27 +60,8 @@ class ScanNetScene:
     _color_files: dict[int, Path] = field(repr=False)
     _depth_files: dict[int, Path] = field(repr=False)
 
-    def __len__(self) -> int:
-        return len(self.frame_ids)
-
-    def color(self, frame_id: int) -> np.ndarray:
-        """Colour image of frame ``frame_id`` as an (H, W, 3) uint8 RGB array.
-
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            ScanNetFormatError: naming the file, if it is unreadable or not 8-bit RGB.
-        """
-        return read_rgb(frame_path(self.folder, self._color_files, self.skipped, frame_id), ScanNetFormatError)
-
-    def depth(self, frame_id: int) -> np.ndarray:
-        """Depth map of frame ``frame_id`` as an (H', W') float32 array in metres, 0 = invalid.
-
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            ScanNetFormatError: naming the file, if it is unreadable or not a 16-bit
-                single-channel image.
-        """
-        return read_depth(frame_path(self.folder, self._depth_files, self.skipped, frame_id), ScanNetFormatError, DEPTH_SHIFT)
+    format_error: ClassVar[type[ValueError]] = ScanNetFormatError
+    depth_units_per_metre: ClassVar[float] = DEPTH_SHIFT
 
 
 def _read_matrix4(path: Path) -> np.ndarray:
