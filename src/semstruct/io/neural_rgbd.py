@@ -36,7 +36,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, frame_files, image_header_size, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids
 
 NEURAL_RGBD_DEPTH_SCALE = 1000.0
 """Depth PNG units per metre (millimetres, ``depth_shift`` of the reference loader)."""
@@ -241,20 +241,6 @@ def read_neural_rgbd_scene(
     )
 
 
-def _depth_to_mm(depth: np.ndarray, index: int, shape: tuple[int, int]) -> np.ndarray:
-    """Metres -> uint16 millimetres; refuses what would not round-trip."""
-    depth = np.asarray(depth)
-    if depth.shape != shape:
-        raise ValueError(f"depths[{index}] must have shape {shape} (H, W), got {depth.shape}")
-    if not np.isfinite(depth).all() or (depth < 0).any():
-        raise ValueError(f"depths[{index}] has negative or non-finite values; use 0 for invalid pixels")
-    depth_mm = np.rint(depth.astype(np.float64) * NEURAL_RGBD_DEPTH_SCALE)
-    if depth_mm.size and depth_mm.max() > np.iinfo(np.uint16).max:
-        raise ValueError(
-            f"depths[{index}] reaches {depth.max():.3f} m, beyond the 65.535 m a 16-bit millimetre PNG can store"
-        )
-    return depth_mm.astype(np.uint16)
-
 
 def write_neural_rgbd_scene(
     folder: str | Path,
@@ -327,8 +313,7 @@ def write_neural_rgbd_scene(
             f"K {K.tolist()} cannot be stored: the layout keeps one focal length, so K needs fx == fy, "
             f"no skew and the principal point ({(width - 1) / 2}, {(height - 1) / 2}) of a {width}x{height} image"
         )
-    for index, depth in enumerate(depths):
-        _depth_to_mm(depth, index, (height, width))
+    depth_pngs = [depth_to_png(depth, index, NEURAL_RGBD_DEPTH_SCALE, (height, width)) for index, depth in enumerate(depths)]
 
     for name in ("images", depth_folder):
         subfolder = folder / name
@@ -340,9 +325,9 @@ def write_neural_rgbd_scene(
     for name in ("images", depth_folder):
         (folder / name).mkdir(parents=True, exist_ok=True)
 
-    for index, (color, depth) in enumerate(zip(colors, depths)):
+    for index, (color, depth_png) in enumerate(zip(colors, depth_pngs)):
         Image.fromarray(np.asarray(color)).save(folder / "images" / f"img{index}.png")
-        Image.fromarray(_depth_to_mm(depth, index, (height, width))).save(folder / depth_folder / f"depth{index}.png")
+        Image.fromarray(depth_png).save(folder / depth_folder / f"depth{index}.png")
     (folder / "focal.txt").write_text(f"{K[0, 0]:.17g}\n")
     for name, matrices in (("poses.txt", poses), ("trainval_poses.txt", trainval)):
         stored = opengl_to_opencv(matrices)

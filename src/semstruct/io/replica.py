@@ -31,7 +31,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, frame_files, image_header_size, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids
 
 REPLICA_DEPTH_SCALE = 6553.5
 """Depth PNG units per metre in NICE-SLAM's Replica export (``png_depth_scale``)."""
@@ -206,22 +206,6 @@ def read_replica_scene(
     )
 
 
-def _depth_to_png(depth: np.ndarray, index: int, depth_scale: float, size: tuple[int, int]) -> np.ndarray:
-    """Metres -> depth PNG units (uint16); refuses what would not round-trip."""
-    depth = np.asarray(depth)
-    if depth.ndim != 2 or depth.shape != (size[1], size[0]):
-        raise ValueError(f"depths[{index}] must have shape {(size[1], size[0])} (H, W), got {depth.shape}")
-    if not np.isfinite(depth).all() or (depth < 0).any():
-        raise ValueError(f"depths[{index}] has negative or non-finite values; use 0 for invalid pixels")
-    units = np.rint(depth.astype(np.float64) * depth_scale)
-    limit = np.iinfo(np.uint16).max
-    if units.size and units.max() > limit:
-        raise ValueError(
-            f"depths[{index}] reaches {depth.max():.3f} m, beyond the {limit / depth_scale:.3f} m "
-            f"a 16-bit PNG with depth scale {depth_scale} can store"
-        )
-    return units.astype(np.uint16)
-
 
 def write_replica_scene(
     folder: str | Path,
@@ -283,8 +267,7 @@ def write_replica_scene(
         if np.asarray(color).shape[:2] != (size[1], size[0]):
             raise ValueError(f"colors[{index}] is {np.asarray(color).shape[:2]}, colors[0] is {(size[1], size[0])}")
     _check_intrinsics(K, size)
-    for index, depth in enumerate(depths):
-        _depth_to_png(depth, index, depth_scale, size)
+    depth_pngs = [depth_to_png(depth, index, depth_scale, (size[1], size[0])) for index, depth in enumerate(depths)]
 
     results = folder / "results"
     if results.is_dir() and any(results.iterdir()):
@@ -293,8 +276,8 @@ def write_replica_scene(
         raise FileExistsError(f"{folder / 'traj.txt'}: already exists; remove it before writing a new scene")
     results.mkdir(parents=True, exist_ok=True)
 
-    for index, (color, depth) in enumerate(zip(colors, depths)):
+    for index, (color, depth_png) in enumerate(zip(colors, depth_pngs)):
         Image.fromarray(np.asarray(color)).save(results / f"frame{index:06d}.jpg", quality=jpeg_quality, subsampling=0)
-        Image.fromarray(_depth_to_png(depth, index, depth_scale, size)).save(results / f"depth{index:06d}.png")
+        Image.fromarray(depth_png).save(results / f"depth{index:06d}.png")
     np.savetxt(folder / "traj.txt", poses.reshape(n, 16), fmt="%.17g")
     return folder

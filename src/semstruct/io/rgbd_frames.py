@@ -14,7 +14,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-__all__ = ["RGBDFrames", "DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "frame_files", "frame_path", "list_ids"]
+__all__ = ["RGBDFrames", "DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "depth_to_png", "frame_files", "frame_path", "list_ids"]
 
 DEPTH_MODES = ("I;16", "I;16L", "I;16B")
 _MAX_LISTED = 10
@@ -60,6 +60,27 @@ def read_depth(path: Path, error: type[ValueError], units_per_metre: float) -> n
         if image.mode not in DEPTH_MODES:
             raise error(f"{path}: depth must be a 16-bit single-channel PNG (mode 'I;16'), found mode {image.mode!r}")
         return (np.array(image).astype(np.float64) / units_per_metre).astype(np.float32)
+
+
+def depth_to_png(depth: np.ndarray, index: int, units_per_metre: float, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Metres ``(H, W)`` → uint16 depth PNG units; refuses what would not round-trip.
+
+    ``shape`` (H, W), when given, is the size every depth of the scene must have; ``index``
+    names the frame in the errors.
+    """
+    depth = np.asarray(depth)
+    if depth.ndim != 2 or (shape is not None and depth.shape != tuple(shape)):
+        raise ValueError(f"depths[{index}] must have shape {tuple(shape) if shape else '(H, W)'} (H, W), got {depth.shape}")
+    if not np.isfinite(depth).all() or (depth < 0).any():
+        raise ValueError(f"depths[{index}] has negative or non-finite values; use 0 for invalid pixels")
+    units = np.rint(depth.astype(np.float64) * units_per_metre)
+    limit = np.iinfo(np.uint16).max
+    if units.size and units.max() > limit:
+        raise ValueError(
+            f"depths[{index}] reaches {depth.max():.3f} m, beyond the {limit / units_per_metre:.3f} m "
+            f"a 16-bit PNG at {units_per_metre:g} units per metre can store"
+        )
+    return units.astype(np.uint16)
 
 
 def frame_files(folder: Path, pattern: re.Pattern, error: type[ValueError], layout: str) -> dict[int, Path]:

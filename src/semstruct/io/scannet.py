@@ -26,7 +26,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, frame_files, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, list_ids
 
 DEPTH_SHIFT = 1000.0
 """Depth PNG units per metre in the ScanNet raw export (millimetres)."""
@@ -166,20 +166,6 @@ def _as_intrinsic4(matrix: np.ndarray, name: str) -> np.ndarray:
     raise ValueError(f"{name} must have shape (3, 3) or (4, 4), got {matrix.shape}")
 
 
-def _depth_to_mm(depth: np.ndarray, index: int) -> np.ndarray:
-    """Metres -> ScanNet depth PNG units (uint16 millimetres); refuses what would not round-trip."""
-    depth = np.asarray(depth)
-    if depth.ndim != 2:
-        raise ValueError(f"depths[{index}] must have shape (H, W), got {depth.shape}")
-    if not np.isfinite(depth).all() or (depth < 0).any():
-        raise ValueError(f"depths[{index}] has negative or non-finite values; use 0 for invalid pixels")
-    depth_mm = np.rint(depth.astype(np.float64) * DEPTH_SHIFT)
-    if depth_mm.size and depth_mm.max() > np.iinfo(np.uint16).max:
-        raise ValueError(
-            f"depths[{index}] reaches {depth.max():.3f} m, beyond the 65.535 m a 16-bit millimetre PNG can store"
-        )
-    return depth_mm.astype(np.uint16)
-
 
 def write_scannet_scene(
     folder: str | Path,
@@ -237,8 +223,7 @@ def write_scannet_scene(
         color = np.asarray(color)
         if color.dtype != np.uint8 or color.ndim != 3 or color.shape[2] != 3:
             raise ValueError(f"colors[{index}] must be (H, W, 3) uint8, got {color.shape} {color.dtype}")
-    for index, depth in enumerate(depths):
-        _depth_to_mm(depth, index)
+    depth_pngs = [depth_to_png(depth, index, DEPTH_SHIFT) for index, depth in enumerate(depths)]
 
     for name in _FRAME_FOLDERS:
         subfolder = folder / name
@@ -254,10 +239,10 @@ def write_scannet_scene(
         ("extrinsic_depth", np.eye(4)),
     ):
         np.savetxt(folder / "intrinsic" / f"{name}.txt", matrix, fmt="%.17g")
-    for index, (frame_id, color, depth, pose) in enumerate(zip(ids, colors, depths, poses)):
+    for frame_id, color, depth_png, pose in zip(ids, colors, depth_pngs, poses):
         Image.fromarray(np.asarray(color)).save(
             folder / "color" / f"{frame_id}.jpg", quality=jpeg_quality, subsampling=0
         )
-        Image.fromarray(_depth_to_mm(depth, index)).save(folder / "depth" / f"{frame_id}.png")
+        Image.fromarray(depth_png).save(folder / "depth" / f"{frame_id}.png")
         np.savetxt(folder / "pose" / f"{frame_id}.txt", pose, fmt="%.17g")
     return folder

@@ -17,11 +17,9 @@ shape reads in every view and the shading is the same at every azimuth.
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
-import trimesh
 
+from semstruct.render.raycast import cast_pixels
 from semstruct.synth.objects import ProceduralObject
 
 DEFAULT_DISTANCE = 2.5
@@ -30,8 +28,6 @@ DEFAULT_DISTANCE = 2.5
 
 AMBIENT = 0.35
 """Shade of a surface seen edge-on; a surface facing the camera gets 1."""
-
-_CACHE: "weakref.WeakKeyDictionary[ProceduralObject, tuple]" = weakref.WeakKeyDictionary()
 
 
 def orbit_pose(azimuth_deg: float, elevation_deg: float, distance: float = DEFAULT_DISTANCE) -> np.ndarray:
@@ -74,53 +70,6 @@ def sample_orbit(
     return poses, azimuths, elevations
 
 
-def _prepared(obj: ProceduralObject) -> tuple:
-    """Per-object embree intersector and face planes (unit normals (F, 3), offsets (F,)), built once."""
-    if obj not in _CACHE:
-        if not trimesh.ray.has_embree:
-            raise ImportError("render_object needs embreex (pip install embreex) for fast ray casting")
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
-
-        tri = np.asarray(obj.mesh.triangles, dtype=np.float64)
-        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
-        offsets = np.einsum("fi,fi->f", normals, tri[:, 0])
-        _CACHE[obj] = (RayMeshIntersector(obj.mesh), normals, offsets)
-    return _CACHE[obj]
-
-
-def cast_faces(obj: ProceduralObject, K: np.ndarray, pose: np.ndarray, width: int, height: int) -> tuple:
-    """Cast one ray per pixel (row-major): first-hit face ids (H·W,), −1 on a miss; ray
-    directions (H·W, 3) scaled to camera-frame z = 1; z-depths (H·W,), 0 on a miss.
-
-    Hit depths are recomputed in float64 from the hit face's plane, as in
-    :func:`semstruct.render.raycast.render_rgbd`.
-    """
-    K = np.asarray(K, dtype=np.float64)
-    pose = np.asarray(pose, dtype=np.float64)
-    if K.shape != (3, 3):
-        raise ValueError(f"K must have shape (3, 3), got {K.shape}")
-    if pose.shape != (4, 4):
-        raise ValueError(f"pose must have shape (4, 4), got {pose.shape}")
-    if width <= 0 or height <= 0:
-        raise ValueError(f"image size must be positive, got {width}×{height}")
-    intersector, normals, offsets = _prepared(obj)
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    pixels = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
-    dirs = pixels @ np.linalg.inv(K).T @ pose[:3, :3].T
-    origin = pose[:3, 3]
-    face = intersector.intersects_first(np.broadcast_to(origin, dirs.shape), dirs).astype(np.int64)
-    depth = np.zeros(u.size)
-    hit = np.flatnonzero(face >= 0)
-    n = normals[face[hit]]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (offsets[face[hit]] - n @ origin) / np.einsum("pi,pi->p", n, dirs[hit])
-    ok = np.isfinite(t) & (t > 0)
-    face[hit[~ok]] = -1
-    depth[hit[ok]] = t[ok]
-    return face, dirs, depth
-
-
 def render_object(
     obj: ProceduralObject,
     K: np.ndarray,
@@ -154,8 +103,7 @@ def render_object(
     depth : (H, W) float32
         z-depth along the camera's forward axis, 0 on a miss.
     """
-    face, dirs, depth = cast_faces(obj, K, pose, width, height)
-    _, normals, _ = _prepared(obj)
+    face, dirs, depth, normals = cast_pixels(obj, K, pose, width, height)
     hit = np.flatnonzero(face >= 0)
     d = dirs[hit] / np.linalg.norm(dirs[hit], axis=1, keepdims=True)
     cos = np.abs(np.einsum("pi,pi->p", normals[face[hit]], d))

@@ -81,22 +81,60 @@ def scale_intrinsics(K: np.ndarray, scale: float) -> np.ndarray:
     return out
 
 
-_CACHE: "weakref.WeakKeyDictionary[PlaneScene, tuple]" = weakref.WeakKeyDictionary()
+_CACHE: "weakref.WeakKeyDictionary[object, tuple]" = weakref.WeakKeyDictionary()
 
 
-def _prepared(scene: PlaneScene) -> tuple:
-    """Per-scene embree BVH and face planes (unit normals (F, 3), offsets (F,)), built once."""
-    if scene not in _CACHE:
+def _prepared(owner) -> tuple:
+    """Embree BVH and face planes (unit normals (F, 3), offsets (F,)) of ``owner.mesh``, built once per owner.
+
+    ``owner`` is anything holding a ``mesh`` (a :class:`PlaneScene`, a procedural object)
+    and hashing by identity.
+    """
+    if owner not in _CACHE:
         if not trimesh.ray.has_embree:
-            raise ImportError("render_rgbd needs embreex (pip install embreex) for fast ray casting")
+            raise ImportError("ray casting needs embreex (pip install embreex)")
         from trimesh.ray.ray_pyembree import RayMeshIntersector
 
-        tri = np.asarray(scene.mesh.triangles, dtype=np.float64)
+        tri = np.asarray(owner.mesh.triangles, dtype=np.float64)
         normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
         offsets = np.einsum("fi,fi->f", normals, tri[:, 0])
-        _CACHE[scene] = (RayMeshIntersector(scene.mesh), normals, offsets)
-    return _CACHE[scene]
+        _CACHE[owner] = (RayMeshIntersector(owner.mesh), normals, offsets)
+    return _CACHE[owner]
+
+
+def cast_pixels(owner, K: np.ndarray, pose: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One ray per pixel (row-major) into ``owner.mesh``.
+
+    Returns ``(face (H·W,) int64 first-hit face, −1 on a miss; dirs (H·W, 3) ray directions
+    with camera-frame z = 1; depth (H·W,) float64 z-depth, 0 on a miss; normals (F, 3) unit
+    face normals)``. Depths are recomputed in float64 from the hit face's plane; hits that
+    embree (float32) reports at grazing incidence without a reliable depth count as misses.
+    """
+    K = np.asarray(K, dtype=np.float64)
+    pose = np.asarray(pose, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"K must have shape (3, 3), got {K.shape}")
+    if pose.shape != (4, 4):
+        raise ValueError(f"cam_to_world must have shape (4, 4), got {pose.shape}")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"image size must be positive, got {width}×{height}")
+    intersector, normals, offsets = _prepared(owner)
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    pixels = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
+    # Rays with camera-frame z = 1, so the ray parameter of a hit *is* its z-depth.
+    dirs = pixels @ np.linalg.inv(K).T @ pose[:3, :3].T
+    origin = pose[:3, 3]
+    face = intersector.intersects_first(np.broadcast_to(origin, dirs.shape), dirs).astype(np.int64)
+    hit = np.flatnonzero(face >= 0)
+    n = normals[face[hit]]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (offsets[face[hit]] - n @ origin) / np.einsum("pi,pi->p", n, dirs[hit])
+    ok = np.isfinite(t) & (t > 0)
+    face[hit[~ok]] = -1
+    depth = np.zeros(u.size)
+    depth[hit[ok]] = t[ok]
+    return face, dirs, depth, normals
 
 
 def render_rgbd(
@@ -136,50 +174,25 @@ def render_rgbd(
     -------
     RGBDFrame
     """
-    K = np.asarray(K, dtype=np.float64)
-    pose = np.asarray(cam_to_world, dtype=np.float64)
-    if K.shape != (3, 3):
-        raise ValueError(f"K must have shape (3, 3), got {K.shape}")
-    if pose.shape != (4, 4):
-        raise ValueError(f"cam_to_world must have shape (4, 4), got {pose.shape}")
     if depth_noise < 0:
         raise ValueError(f"depth_noise must be >= 0, got {depth_noise}")
     if depth_noise > 0 and rng is None:
         raise ValueError("depth_noise > 0 needs an rng")
     if scale != 1.0:
-        K = scale_intrinsics(K, scale)
+        K = scale_intrinsics(np.asarray(K, dtype=np.float64), scale)
         width, height = int(round(width * scale)), int(round(height * scale))
-    if width <= 0 or height <= 0:
-        raise ValueError(f"image size must be positive, got {width}×{height}")
-
-    intersector, normals, offsets = _prepared(scene)
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    pixels = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
-    # Rays with camera-frame z = 1, so the ray parameter of a hit *is* its z-depth.
-    dirs = pixels @ np.linalg.inv(K).T @ pose[:3, :3].T
-    origin = pose[:3, 3]
-    face = intersector.intersects_first(np.broadcast_to(origin, dirs.shape), dirs).astype(np.int64)
-
+    face, dirs, depth, normals = cast_pixels(scene, K, cam_to_world, width, height)
+    origin = np.asarray(cam_to_world, dtype=np.float64)[:3, 3]
     hit = np.flatnonzero(face >= 0)
-    n = normals[face[hit]]
-    denom = np.einsum("pi,pi->p", n, dirs[hit])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (offsets[face[hit]] - n @ origin) / denom
-    # Embree works in float32; a hit this close to parallel has no reliable depth.
-    ok = np.isfinite(t) & (t > 0)
-    face[hit[~ok]] = -1
-    hit, t, n, denom = hit[ok], t[ok], n[ok], denom[ok]
-
-    depth = np.zeros(u.size)
-    depth[hit] = t
-    color = np.zeros((u.size, 3), dtype=np.uint8)
+    t = depth[hit]
+    color = np.zeros((face.size, 3), dtype=np.uint8)
     color[hit] = scene.colors_at(origin + t[:, None] * dirs[hit], face[hit])
-    plane_ids = np.zeros(u.size, dtype=np.int32)
+    plane_ids = np.zeros(face.size, dtype=np.int32)
     plane_ids[hit] = scene.face_plane_ids[face[hit]]
 
     if depth_noise > 0:
         depth[hit] *= 1.0 + rng.normal(0.0, 1.0, len(hit)) * depth_noise * t
-        cos = np.abs(denom) / np.linalg.norm(dirs[hit], axis=1)
+        cos = np.abs(np.einsum("pi,pi->p", normals[face[hit]], dirs[hit])) / np.linalg.norm(dirs[hit], axis=1)
         drop = (cos < _GRAZING_COS) & (rng.random(len(hit)) < _GRAZING_DROP)
         depth[hit[drop]] = 0.0
         depth = np.maximum(depth, 0.0)
