@@ -24,6 +24,30 @@ stages:
     plots:
       - reports/ch2_uniplane/plots
 
+  ch3_planarnerf:
+    cmd: semstruct run ch3_planarnerf
+    deps:
+      - notebooks/ch3_planarnerf.ipynb
+      - src/semstruct
+      - reports/ch2_uniplane/run.json
+      - reports/ch2_uniplane/models
+    params:
+      - profile
+      - profiles
+      - ch3_planarnerf
+    outs:
+      - reports/ch3_planarnerf/ch3_planarnerf.ipynb
+      - reports/ch3_planarnerf/ch3_planarnerf.rrd
+      - reports/ch3_planarnerf/figures
+      - reports/ch3_planarnerf/tables
+      - reports/ch3_planarnerf/scenes
+      - reports/ch3_planarnerf/claims.json
+      - reports/ch3_planarnerf/run.json
+    metrics:
+      - reports/ch3_planarnerf/metrics.json
+    plots:
+      - reports/ch3_planarnerf/plots
+
   ch7_wireframes:
     cmd: semstruct run ch7_wireframes
     deps:
@@ -98,6 +122,8 @@ stages:
       - src/semstruct/chapters.py
       - reports/ch2_uniplane/claims.json
       - reports/ch2_uniplane/run.json
+      - reports/ch3_planarnerf/claims.json
+      - reports/ch3_planarnerf/run.json
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
       - reports/ch7_omniplane/claims.json
@@ -113,6 +139,10 @@ plots:
       x: epoch
       y: loss
       title: "Chapter 2 training loss of the four networks (Table 2.3)"
+  - reports/ch3_planarnerf/plots/samples_ablation.csv:
+      x: rays
+      y: fscore
+      title: "Fig. 3.6 F-score against rays per iteration"
   - reports/ch7_wireframes/plots/scree.csv:
       x: factor
       y: variance_explained

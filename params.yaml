@@ -16,6 +16,25 @@ profiles:
       texture_rooms: 1
       texture_steps: 10
       texture_resolution: 32
+    ch3_planarnerf:
+      n_rooms: 1
+      iterations_per_frame: 2
+      first_frame_iterations: 5
+      tracking_iterations: 5
+      rays: 256
+      n_samples: 8
+      mesh_resolution: 48
+      ablation_fragments: 1
+      ablation_similarities: [corrected, points_to_plane]
+      ablation_tau_dist: [0.1, 0.3]
+      ablation_psi: [0.9, 0.999]
+      ablation_rays: [256, 512]
+      ablation_fitter:
+        epsilon: [0.05]
+      extra_frames: 8
+      extra_width: 48
+      extra_height: 36
+      progress_steps: 2
     ch7_wireframes:
       n_buildings: 6
       severities: [0.5, 1.0]
@@ -66,6 +85,20 @@ profiles:
       texture_steps: 500
       texture_resolution: 256
       geometry_threshold: 0.05
+    ch3_planarnerf:
+      n_rooms: 100
+      iterations_per_frame: 10
+      first_frame_iterations: 500
+      tracking_iterations: 10
+      tracking_lr: 0.001
+      n_samples: 32
+      n_planes: 128
+      mesh_resolution: 256
+      ablation_rooms: 10
+      ablation_fragments: 1000
+      extra_frames: 2000
+      extra_width: 1200
+      extra_height: 680
     ch7_wireframes:
       n_buildings: 100
       property_trials: 100
@@ -128,6 +161,49 @@ ch2_uniplane:
   texture_steps: 60
   texture_resolution: 64
   geometry_threshold: 0.08
+
+# Chapter 3 PlanarNeRF (notebooks/ch3_planarnerf.ipynb); reuses the ch2_uniplane run
+ch3_planarnerf:
+  seed: 0
+  ch2_dir: reports/ch2_uniplane
+  n_rooms: 3
+  iterations_per_frame: 5
+  first_frame_iterations: 20
+  rays: 768
+  n_samples: 16
+  keyframe_every: 5
+  lr: 0.01
+  trunc: 0.1
+  n_planes: 48
+  mesh_resolution: 96
+  similarity: points_to_plane
+  tau_dist: 0.1
+  psi: 0.999
+  n_min: 1
+  epsilon: 0.02
+  epsilon_cluster: 1.0
+  tau_n: 0.7
+  p_hat: 0.3
+  block_plane_gradients: true
+  tracking: false
+  tracking_iterations: 20
+  tracking_lr: 0.003
+  ablation_rooms: 1
+  ablation_fragments: 2
+  ablation_similarities: [raw, corrected, points_to_plane]
+  ablation_tau_dist: [0.01, 0.1, 0.2, 0.3, 0.5, 0.7]
+  ablation_psi: [0.6, 0.7, 0.8, 0.9, 0.99, 0.999]
+  ablation_rays: [256, 512, 768, 1024, 2048, 4096]
+  ablation_fitter:
+    n_min: [1, 10]
+    epsilon: [0.01, 0.05]
+    epsilon_cluster: [0.25, 2.0]
+    tau_n: [0.5, 0.9]
+    p_hat: [0.1, 0.6]
+  extra_frames: 40
+  extra_width: 96
+  extra_height: 72
+  progress_steps: 4
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:

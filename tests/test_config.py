@@ -48,6 +48,10 @@ def test_default_profile_keeps_the_section(raw):
         (lambda r: r["ch2_uniplane"].update(mnasnet_weights="no/mnasnet.pth"), "ch2_uniplane.mnasnet_weights = 'no/mnasnet.pth': Value error, file not found: no/mnasnet.pth"),
         (lambda r: r["ch2_uniplane"].update(plane_params="mlp"), "ch2_uniplane.plane_params = 'mlp': Input should be 'query', 'voxels' or 'fit'"),
         (lambda r: r["ch2_uniplane"].update(trunk_width=30), "ch2_uniplane.trunk_width = 30: Input should be a multiple of 4"),
+        (lambda r: r["ch3_planarnerf"].update(similarity="cosine"), "ch3_planarnerf.similarity = 'cosine': Input should be 'raw', 'corrected' or 'points_to_plane'"),
+        (lambda r: r["ch3_planarnerf"].update(psi=1.5), "ch3_planarnerf.psi = 1.5: Input should be less than or equal to 1"),
+        (lambda r: r["ch3_planarnerf"]["ablation_fitter"].update(delta=[1.0]), "unknown fitter parameters ['delta']; allowed: ['n_min', 'epsilon', 'epsilon_cluster', 'tau_n', 'p_hat']"),
+        (lambda r: r["ch3_planarnerf"].update(ablation_tau_dist=[0.1, -0.2]), "ch3_planarnerf.ablation_tau_dist[1] = -0.2: Input should be greater than 0"),
     ],
 )
 def test_bad_values_name_key_value_and_allowed(raw, mutate, expected):

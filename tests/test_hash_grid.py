@@ -111,3 +111,17 @@ def test_point_gradient_path_matches_reference():
     (gb,) = torch.autograd.grad(b.pow(2).sum(), u)
     torch.testing.assert_close(a, b)
     torch.testing.assert_close(ga, gb, rtol=1e-4, atol=1e-4)  # float32 sums in another order
+
+
+def test_point_gradients_of_the_fast_path_match_the_differentiable_reference():
+    torch.manual_seed(0)
+    grid = HashGrid([[0, 0, 0], [1, 1, 1]], levels=8, log2_table=10, base_resolution=4, finest_resolution=64, init_scale=0.5)
+    u = torch.rand(500, 3, requires_grad=True)
+    weights = torch.randn(500, grid.out_dim)
+    (grid.encode_normalized(u) * weights).sum().backward()
+    fast_u, fast_table = u.grad.clone(), grid.embeddings.grad.clone()
+    u.grad = grid.embeddings.grad = None
+    (grid._encode_differentiable(u) * weights).sum().backward()
+    torch.testing.assert_close(fast_u, u.grad, rtol=1e-5, atol=1e-4)
+    torch.testing.assert_close(fast_table, grid.embeddings.grad, rtol=1e-5, atol=1e-5)
+    assert fast_u.abs().max() > 1.0  # the comparison is not between two zero gradients

@@ -10,11 +10,11 @@ from torch import nn
 from semstruct.geometry.plane_memory_bank import PlaneMemoryBank
 from semstruct.models.geometric_prior import backproject
 from semstruct.models.planarnerf import PlanarNeRFConfig
+from semstruct.analysis.planarnerf_eval import evaluate_mesh
+from semstruct.models.planarnerf_mesh import extract_mesh
 from semstruct.models.planarnerf_online import (
     OnlineSettings,
     PlaneClassMap,
-    evaluate_mesh,
-    extract_mesh,
     frame_rays,
     run_online,
 )
@@ -42,7 +42,7 @@ def views() -> RoomViews:
 def supervised(views):
     calls = []
     result = run_online(
-        views, dataclasses.replace(FAST, labels="supervised"), progress=False, on_frame=lambda i, f: calls.append(i)
+        views, dataclasses.replace(FAST, labels="supervised"), progress=False, on_frame=lambda i, f, p, c: calls.append((i, p, c))
     )
     return result, calls
 
@@ -51,11 +51,24 @@ def test_history_has_positive_time_parts_and_one_row_per_iteration(supervised):
     result, calls = supervised
     h = result.history
     assert result.n_frames == 6 and result.n_iterations == 24 == len(h)
-    assert calls == list(range(6))
+    assert [c[0] for c in calls] == list(range(6))
     for col in ("time_geometry_ms", "time_plane_ms", "time_labels_ms", "time_plane_mlp_ms"):
         assert (h[col] > 0).all(), col
     np.testing.assert_allclose(h["time_plane_ms"], h["time_labels_ms"] + h["time_plane_mlp_ms"])
     assert {"rgb", "depth", "sdf", "fs", "plane", "total"} <= set(h.columns)
+
+
+def test_on_frame_gets_the_frame_rays_points_and_their_classes(supervised, views):
+    result, calls = supervised
+    cmap = result.class_map
+    for i, points, classes in calls:
+        assert points.shape == (4 * 256, 3) and classes.shape == (4 * 256,)
+        # S labels are the class map of the GT ids at the sampled points: a point on a
+        # labelled plane lies on that plane of the scene
+        for cls in np.unique(classes[classes >= 0])[:3]:
+            pid = next(p for p, c in cmap.classes.items() if c == cls)
+            n, d = views.scene.planes[pid - 1, :3], views.scene.planes[pid - 1, 3]
+            assert np.abs(points[classes == cls] @ n - d).max() < 1e-3
 
 
 def test_loss_decreases_over_the_run(supervised):

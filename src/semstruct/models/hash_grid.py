@@ -66,7 +66,7 @@ def one_blob(x: torch.Tensor, bins: int = 16) -> torch.Tensor:
 
 
 class _WeightedGather(torch.autograd.Function):
-    """Trilinear lookup ``(N, L · F)`` from corner-major rows and weights; gradient for ``table`` only.
+    """Trilinear lookup ``(N, L · F)`` from corner-major rows and weights; gradients for ``table`` and ``weights``.
 
     ``rows`` and ``weights`` are ``(L, 8, N)``: level ``l``, corner ``k``, point ``n``
     (points innermost, so every elementwise op runs over long contiguous rows). Rows of the
@@ -76,7 +76,9 @@ class _WeightedGather(torch.autograd.Function):
 
     Per feature column ``f`` the forward is a 1-D gather of the column (``index_select``)
     and a weighted sum over the corners; the backward is the matching 1-D scatter
-    (``index_add_``) of ``weights · grad``, one feature column at a time.
+    (``index_add_``) of ``weights · grad``, one feature column at a time, and, when the
+    weights need one (gradients with respect to the points, e.g. camera tracking), the
+    gradient ``Σ_f table[rows, f] · grad[:, l · F + f]`` of each weight from the same gathers.
     """
 
     @staticmethod
@@ -85,6 +87,7 @@ class _WeightedGather(torch.autograd.Function):
         n_rows, n_feat = table.shape
         ctx.save_for_backward(rows, weights)
         ctx.meta = (n_rows, n_feat, nd, hashed_start)
+        ctx.table = table if ctx.needs_input_grad[2] else None
         cols = table.detach().t().contiguous()  # (F, T): each feature column contiguous
         out = torch.empty(n_levels, n_feat, n, dtype=weights.dtype, device=weights.device)  # (L, F, N)
 
@@ -100,22 +103,32 @@ class _WeightedGather(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_out):
-        if not ctx.needs_input_grad[0]:
-            return None, None, None, None, None
         rows, weights = ctx.saved_tensors
         n_rows, n_feat, nd, hashed_start = ctx.meta
         n_levels, _, n = rows.shape
         g = grad_out.to(weights.dtype).t().reshape(n_levels, n_feat, n).transpose(0, 1).contiguous()  # (F, L, N)
-        grad = torch.zeros(n_feat, n_rows, dtype=weights.dtype, device=weights.device)
-
-        buf = torch.empty_like(weights)
-        for f in range(n_feat):
-            src = torch.mul(weights, g[f][:, None, :], out=buf)
-            if nd:
-                grad[f].index_add_(0, rows[:nd].reshape(-1), src[:nd].reshape(-1))
-            if nd < n_levels:
-                grad[f, hashed_start:].index_add_(0, rows[nd:].reshape(-1), src[nd:].reshape(-1))
-        return grad.t().contiguous().to(grad_out.dtype), None, None, None, None
+        grad_table = grad_weights = None
+        if ctx.needs_input_grad[0]:
+            grad = torch.zeros(n_feat, n_rows, dtype=weights.dtype, device=weights.device)
+            buf = torch.empty_like(weights)
+            for f in range(n_feat):
+                src = torch.mul(weights, g[f][:, None, :], out=buf)
+                if nd:
+                    grad[f].index_add_(0, rows[:nd].reshape(-1), src[:nd].reshape(-1))
+                if nd < n_levels:
+                    grad[f, hashed_start:].index_add_(0, rows[nd:].reshape(-1), src[nd:].reshape(-1))
+            grad_table = grad.t().contiguous().to(grad_out.dtype)
+        if ctx.needs_input_grad[2]:
+            cols = ctx.table.detach().t().contiguous()  # (F, T)
+            grad_weights = torch.zeros_like(weights)
+            vals = torch.empty_like(weights)
+            for f in range(n_feat):
+                if nd:
+                    torch.index_select(cols[f], 0, rows[:nd].reshape(-1), out=vals[:nd].view(-1))
+                if nd < n_levels:
+                    torch.index_select(cols[f, hashed_start:], 0, rows[nd:].reshape(-1), out=vals[nd:].view(-1))
+                grad_weights.addcmul_(vals, g[f][:, None, :])
+        return grad_table, None, grad_weights, None, None
 
 
 class HashGrid(nn.Module):
@@ -193,19 +206,33 @@ class HashGrid(nn.Module):
         trilinearly (:meth:`_encode_reference`). The per-axis terms (index contribution and
         weight) are computed for the two corner offsets only and combined by broadcasting
         (corner ``k`` = ``4 z + 2 y + x``). When ``u`` needs no gradient (rendering and
-        training: the sample points are data) and has the table's dtype, rows and weights
-        are built corner-major, ``(L, 8, N)`` in int32 (:meth:`_rows_and_weights`), and the
-        lookup is :class:`_WeightedGather` (1-D gathers per feature column, a hand-written
-        scatter-add backward for the table only). Otherwise the differentiable
-        :meth:`_encode_differentiable` is used. The result may be a transposed
+        training: the sample points are data; tracking: they depend on the pose) and has
+        the table's dtype, rows and weights are built corner-major, ``(L, 8, N)`` in int32
+        (:meth:`_rows_and_weights`), and the lookup is :class:`_WeightedGather` (1-D gathers
+        per feature column, hand-written backwards). When ``u`` needs a gradient, the
+        weights are rebuilt with autograd (:meth:`_corner_weights`) so that it flows
+        through them; rows are piecewise constant in ``u``. Other dtypes use the
+        differentiable :meth:`_encode_differentiable`. The result may be a transposed
         (non-contiguous) view.
         """
-        if (u.requires_grad and torch.is_grad_enabled()) or u.dtype != self.embeddings.dtype:
+        if u.dtype != self.embeddings.dtype:
             return self._encode_differentiable(u)
         with torch.no_grad():
             rows, w = self._rows_and_weights(u)  # (L, 8, N) each
+        if u.requires_grad and torch.is_grad_enabled():
+            w = self._corner_weights(u)
         nd = int(self._level_rows()[-1])
         return _WeightedGather.apply(self.embeddings, rows, w, nd, self._level_rows()[nd])
+
+    def _corner_weights(self, u: torch.Tensor) -> torch.Tensor:
+        """Trilinear weights ``(L, 8, N)`` of ``u`` ``(N, 3)``, corner ``k = 4 z + 2 y + x``, differentiable in ``u``."""
+        res_f = self.resolutions.to(u.dtype)[:, None, None]  # (L, 1, 1)
+        pos = u.t()[None] * res_f  # (L, 3, N)
+        cell_f = torch.minimum(pos.detach().floor(), res_f - 1).clamp_min(0)
+        frac = pos - cell_f
+        wa = torch.stack([1.0 - frac, frac], dim=2)  # (L, 3, 2, N)
+        w = wa[:, 2, :, None, None] * wa[:, 1, None, :, None] * wa[:, 0, None, None, :]  # (L, z, y, x, N)
+        return w.reshape(self.levels, 8, u.shape[0])
 
     def _level_rows(self) -> list[int]:
         """``offsets`` as Python ints, with the number of dense levels appended (cached)."""

@@ -1,7 +1,9 @@
-"""PlanarNeRF's online learning loop (§3.3.2–3.3.5), mesh extraction and evaluation (§3.4.1).
+"""PlanarNeRF's online learning loop (§3.3.2–3.3.5).
 
-Frames of an RGB-D walkthrough arrive in order with their GT poses (Co-SLAM mapping with
-known poses; no tracking). Each new frame runs ``iterations_per_frame`` iterations; one
+Frames of an RGB-D walkthrough arrive in order. Their poses are the GT ones, or, with
+``OnlineSettings.tracking``, each new frame's pose is first tracked against the current map
+(:func:`~semstruct.models.planarnerf_tracking.track_frame`, Co-SLAM; frame 0 keeps its GT
+pose, which fixes the world frame). Each new frame runs ``iterations_per_frame`` iterations; one
 iteration samples ``M`` rays (pixels), a share from the current frame and the rest from the
 keyframe set (every ``k``-th frame, Co-SLAM style), renders them (Eqs. (3.2)–(3.4)),
 computes the Co-SLAM losses plus the plane loss of Eq. (3.5) and takes one Adam step.
@@ -38,14 +40,12 @@ from dataclasses import dataclass, field as dataclass_field
 import numpy as np
 import pandas as pd
 import torch
-from skimage.measure import marching_cubes
 from tqdm.auto import tqdm
 
 from semstruct.geometry.plane_fitting import FitterParams, lightweight_plane_fit
 from semstruct.geometry.plane_memory_bank import SIMILARITIES, PlaneMemoryBank
-from semstruct.metrics.geometry import geometry_metrics
-from semstruct.metrics.segmentation import plane_segmentation_metrics, transfer_labels
 from semstruct.models.geometric_prior import backproject, normals_from_depth
+from semstruct.models.planarnerf_tracking import TrackingSettings, predict_pose, track_frame
 from semstruct.models.planarnerf import (
     DEFAULT_LOSS_WEIGHTS,
     PlanarNeRFConfig,
@@ -63,10 +63,9 @@ __all__ = [
     "PlaneClassMap",
     "BankLabeler",
     "FrameRays",
+    "camera_directions",
     "frame_rays",
     "run_online",
-    "extract_mesh",
-    "evaluate_mesh",
 ]
 
 LABEL_MODES = ("supervised", "self_supervised")
@@ -80,6 +79,9 @@ class OnlineSettings:
     ----------
     iterations_per_frame : int
         Adam steps per new frame (Co-SLAM Replica ``mapping.iters`` 10 after ``first_iters``).
+    first_frame_iterations : int or None
+        Adam steps on the first frame (Co-SLAM ``mapping.first_iters``, 500 for Replica):
+        the map the second frame is tracked against; ``None`` = ``iterations_per_frame``.
     rays : int
         ``M``, pixels sampled per iteration (768, §3.4 samples ablation).
     keyframe_every : int
@@ -106,6 +108,8 @@ class OnlineSettings:
         :class:`~semstruct.geometry.plane_memory_bank.PlaneMemoryBank` on ψ).
     block_plane_gradients : bool
         Detach the plane branch from the geometry (§3.3.2, §3.4.4).
+    tracking : TrackingSettings or None
+        Track every frame after the first against the map (``None``: GT poses).
     n_planes : int
         ``C``, classes of the plane MLP; labels beyond ``C`` are ignored (−1).
     field_config : PlanarNeRFConfig or None
@@ -114,6 +118,7 @@ class OnlineSettings:
     """
 
     iterations_per_frame: int = 10
+    first_frame_iterations: int | None = None
     rays: int = 768
     keyframe_every: int = 5
     current_frame_share: float = 0.25
@@ -130,6 +135,7 @@ class OnlineSettings:
     block_plane_gradients: bool = True
     n_planes: int = 32
     field_config: PlanarNeRFConfig | None = None
+    tracking: TrackingSettings | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -137,6 +143,10 @@ class OnlineSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < 1:
                 raise ValueError(f"OnlineSettings.{name} must be a positive integer, got {value!r}")
+        if self.first_frame_iterations is not None and (
+            isinstance(self.first_frame_iterations, bool) or int(self.first_frame_iterations) != self.first_frame_iterations or self.first_frame_iterations < 1
+        ):
+            raise ValueError(f"OnlineSettings.first_frame_iterations must be None or a positive integer, got {self.first_frame_iterations!r}")
         if not 0.0 < self.current_frame_share <= 1.0:
             raise ValueError(f"OnlineSettings.current_frame_share must be in (0, 1], got {self.current_frame_share!r}")
         if not (np.isfinite(self.lr) and self.lr > 0):
@@ -161,6 +171,8 @@ class OnlineSettings:
             raise ValueError(f"OnlineSettings.tau_dist must be positive, got {self.tau_dist!r}")
         if not 0.0 < self.psi <= 1.0:
             raise ValueError(f"OnlineSettings.psi must be in (0, 1], got {self.psi!r}")
+        if self.tracking is not None and not isinstance(self.tracking, TrackingSettings):
+            raise ValueError(f"OnlineSettings.tracking must be None or a TrackingSettings, got {type(self.tracking).__name__}")
 
 
 @dataclass
@@ -181,6 +193,10 @@ class OnlineResult:
         GT plane id → class (S only).
     n_frames, n_iterations : int
     bounds : (2, 3) ndarray
+    poses : (n_frames, 4, 4) ndarray
+        Camera-to-world poses the map was built with (tracked, or the GT ones).
+    tracking_ms : (n_frames,) ndarray
+        Wall time of tracking each frame (0 without tracking and for frame 0).
     """
 
     field: PlanarNeRFField
@@ -190,6 +206,8 @@ class OnlineResult:
     n_frames: int
     n_iterations: int
     bounds: np.ndarray
+    poses: np.ndarray
+    tracking_ms: np.ndarray
 
 
 class PlaneClassMap:
@@ -257,12 +275,18 @@ class FrameRays:
     normals: np.ndarray
 
 
-def frame_rays(views: RoomViews, index: int) -> FrameRays:
-    """:class:`FrameRays` of frame ``index`` of ``views`` (OpenCV pinhole, cam-to-world pose)."""
-    frame, K, pose = views.frames[index], views.K, views.poses[index]
+def camera_directions(K: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Camera-frame ray directions ``(H·W, 3)`` with unit z of the pixel centres, raster order (OpenCV pinhole)."""
+    v, u = np.mgrid[0:height, 0:width]
+    return np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones((height, width))], axis=-1).reshape(-1, 3)
+
+
+def frame_rays(views: RoomViews, index: int, pose: np.ndarray | None = None) -> FrameRays:
+    """:class:`FrameRays` of frame ``index`` of ``views`` (OpenCV pinhole) seen from ``pose`` (default: its GT cam-to-world pose)."""
+    frame, K = views.frames[index], views.K
+    pose = views.poses[index] if pose is None else np.asarray(pose, dtype=np.float64)
     h, w = frame.depth.shape
-    v, u = np.mgrid[0:h, 0:w]
-    cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones((h, w))], axis=-1).reshape(-1, 3)
+    cam = camera_directions(K, w, h)
     depth = frame.depth.astype(np.float64)
     points = np.zeros((h * w, 3))
     pts, idx = backproject(depth, K, pose)
@@ -345,7 +369,7 @@ def run_online(
     bounds: np.ndarray | None = None,
     progress: bool = True,
     frame_limit: int | None = None,
-    on_frame: Callable[[int, PlanarNeRFField], None] | None = None,
+    on_frame: Callable[[int, PlanarNeRFField, np.ndarray, np.ndarray], None] | None = None,
 ) -> OnlineResult:
     """Train PlanarNeRF online on ``views`` (frames in order, GT poses), §3.3.2–3.3.5.
 
@@ -360,7 +384,9 @@ def run_online(
     frame_limit : int, optional
         Use only the first ``frame_limit`` frames.
     on_frame : callable, optional
-        ``on_frame(frame_index, field)`` after each frame's iterations.
+        ``on_frame(frame_index, field, points, classes)`` after each frame's iterations:
+        the world points ``(K, 3)`` of the rays sampled during that frame and their plane
+        classes ``(K,)`` (−1 = unlabelled), for recordings of the labels as they form.
 
     Returns
     -------
@@ -395,16 +421,33 @@ def run_online(
     data: dict[int, FrameRays] = {}
     keyframes: list[int] = []
     rows: list[dict] = []
+    poses = np.asarray(views.poses[:n_frames], dtype=np.float64).copy()
+    tracking_ms = np.zeros(n_frames)
     for i in tqdm(range(n_frames), desc="PlanarNeRF", unit="frame", disable=not progress):
-        data[i] = frame_rays(views, i)
+        if settings.tracking is not None and i > 0:
+            t0 = time.perf_counter()
+            frame = views.frames[i]
+            h, w = frame.depth.shape
+            poses[i], _ = track_frame(
+                field, camera_directions(views.K, w, h), frame.color.reshape(-1, 3) / 255.0, frame.depth.ravel().astype(np.float64),
+                predict_pose(poses[max(0, i - 2) : i], settings.tracking.const_speed), settings.tracking,
+                near=settings.near, far=far, loss_weights=weights, generator=gen,
+            )
+            tracking_ms[i] = 1e3 * (time.perf_counter() - t0)
+        data[i] = frame_rays(views, i, poses[i])
         if class_map is not None:
             class_map.observe(views.frames[i].plane_ids)
         n_pixels = len(data[i].depth)
-        for _ in range(settings.iterations_per_frame):
+        frame_points, frame_classes = [], []
+        n_iterations = settings.first_frame_iterations if i == 0 and settings.first_frame_iterations else settings.iterations_per_frame
+        for _ in range(n_iterations):
             frames, pix = _sample_pixels(rng, i, keyframes, n_pixels, settings)
             t0 = time.perf_counter()
             labels = torch.as_tensor(labeler(data, frames, pix))
             t_labels = time.perf_counter() - t0
+            if on_frame is not None:
+                frame_points.append(_gather(data, frames, pix, "points"))
+                frame_classes.append(labels.numpy())
 
             timer.take()  # drop plane-MLP time of anything outside this step (e.g. on_frame)
             t1 = time.perf_counter()
@@ -436,92 +479,6 @@ def run_online(
         if i % settings.keyframe_every == 0:
             keyframes.append(i)
         if on_frame is not None:
-            on_frame(i, field)
+            on_frame(i, field, np.concatenate(frame_points), np.concatenate(frame_classes))
     timer.remove()
-    return OnlineResult(field, pd.DataFrame(rows), bank, class_map, n_frames, len(rows), box)
-
-
-@torch.no_grad()
-def extract_mesh(
-    field: torch.nn.Module,
-    bounds: np.ndarray,
-    resolution: int = 128,
-    *,
-    chunk: int = 65536,
-    min_confidence: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Marching cubes on the field's SDF and a plane label per vertex (§3.4.1 evaluation).
-
-    Parameters
-    ----------
-    field : module with ``sdf(x (..., 3)) -> (...)`` and ``forward(x)["plane_logits"] (..., C)``
-    bounds : (2, 3) array_like
-        Box to mesh.
-    resolution : int
-        Grid samples along the longest box side (spacing ``max extent / (resolution − 1)``,
-        the same in all axes).
-    chunk : int
-        Points per field evaluation.
-    min_confidence : float
-        Vertices whose largest plane probability is below this get label 0.
-
-    Returns
-    -------
-    vertices : (V, 3) float64 world
-    faces : (F, 3) int64
-    vertex_labels : (V,) int64
-        ``argmax`` of the plane MLP at the vertex + 1 (0 = below ``min_confidence``).
-    All empty when the SDF has no zero crossing in the box.
-    """
-    box = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
-    step = float((box[1] - box[0]).max()) / (int(resolution) - 1)
-    axes = [np.arange(lo, hi + 0.5 * step, step) for lo, hi in zip(box[0], box[1])]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    pts = torch.as_tensor(grid, dtype=torch.float32)
-    sdf = torch.cat([field.sdf(pts[s : s + chunk]) for s in range(0, len(pts), chunk)]).numpy()
-    volume = sdf.reshape(*(len(a) for a in axes))
-    empty = (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64))
-    if not (volume.min() < 0.0 < volume.max()):
-        return empty
-    verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(step, step, step))
-    verts = verts + box[0]
-    vt = torch.as_tensor(verts, dtype=torch.float32)
-    probs = torch.cat([torch.softmax(field(vt[s : s + chunk])["plane_logits"], dim=-1) for s in range(0, len(vt), chunk)])
-    conf, cls = probs.max(dim=-1)
-    labels = torch.where(conf >= min_confidence, cls + 1, 0).numpy().astype(np.int64)
-    return verts.astype(np.float64), faces.astype(np.int64), labels
-
-
-def evaluate_mesh(
-    vertices: np.ndarray,
-    vertex_labels: np.ndarray,
-    views: RoomViews,
-    *,
-    frames: np.ndarray | None = None,
-    stride: int = 1,
-    threshold: float = 0.05,
-    down_sample: float | None = 0.02,
-) -> dict[str, float]:
-    """Tables 3.1/3.2 metrics of a mesh against the surface the frames see.
-
-    GT: the depths of ``frames`` (default all; ``views`` rendered without depth noise
-    give the perfect depth), back-projected every ``stride``-th pixel. Geometry
-    (``acc, comp, prec, recall, fscore``, :func:`~semstruct.metrics.geometry.geometry_metrics`)
-    uses all GT points; segmentation (``voi, ri, sc``) uses the planar GT points with their
-    plane ids, each labelled with its nearest vertex's label (Atlas transfer, as §2.4.2).
-    """
-    index = range(len(views.frames)) if frames is None else np.asarray(frames).ravel()
-    pts, ids = [], []
-    for i in index:
-        frame = views.frames[int(i)]
-        depth = np.zeros_like(frame.depth, dtype=np.float64)
-        depth[::stride, ::stride] = frame.depth[::stride, ::stride]
-        p, pix = backproject(depth, views.K, views.poses[int(i)])
-        pts.append(p)
-        ids.append(frame.plane_ids.ravel()[pix])
-    gt_points, gt_ids = np.concatenate(pts), np.concatenate(ids)
-    out = geometry_metrics(vertices, gt_points, threshold=threshold, down_sample=down_sample)
-    planar = gt_ids > 0
-    pred = transfer_labels(gt_points[planar], vertices, np.asarray(vertex_labels, dtype=np.int64))
-    out.update(plane_segmentation_metrics(gt_ids[planar], pred))
-    return out
+    return OnlineResult(field, pd.DataFrame(rows), bank, class_map, n_frames, len(rows), box, poses, tracking_ms)

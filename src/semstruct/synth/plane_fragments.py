@@ -20,7 +20,7 @@ thinned to one point per ``voxel_size / 2`` cell.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,8 @@ from semstruct.geometry.plane_voxels import frustum_volume, fuse_tsdf, occupancy
 from semstruct.io.planarrecon_gt import write_fragments, write_planarrecon_annotation, write_voxel_indices
 from semstruct.io.scannet import write_scannet_scene
 from semstruct.metrics.geometry import voxel_down_sample
-from semstruct.render.raycast import default_intrinsics, render_rgbd
+from semstruct.render.raycast import RGBDFrame, default_intrinsics, render_rgbd
+from semstruct.synth.plane_views import RoomViews
 from semstruct.synth.rooms import PlaneScene, random_room
 from semstruct.synth.trajectories import fragments as group_fragments
 from semstruct.synth.trajectories import select_keyframes, walkthrough
@@ -43,7 +44,10 @@ __all__ = [
     "plane_sample_points",
     "make_fragment_scene",
     "make_fragment_set",
+    "fragment_settings",
+    "validation_sets",
     "write_fragment_scene",
+    "fragment_views",
 ]
 
 
@@ -263,6 +267,25 @@ def make_fragment_set(seed: int, n_rooms: int, settings: FragmentSettings, *, de
     return [make_fragment_scene(i, np.random.default_rng((seed, i)), settings) for i in tqdm(range(n_rooms), desc=desc)]
 
 
+def fragment_settings(
+    *, width: int, height: int, voxel_size: float, label_cutoff: float, max_fragments: int, val_b_shape: str | None, val_b_furniture: int | None
+) -> tuple[FragmentSettings, FragmentSettings]:
+    """Chapter 2's two generator settings: training rooms and set A, and set B (its own shape and furniture)."""
+    base = FragmentSettings(width=width, height=height, voxel_size=voxel_size, label_cutoff=label_cutoff, max_fragments=max_fragments)
+    return base, replace(base, shape=val_b_shape, n_furniture=val_b_furniture)
+
+
+def validation_sets(seed: int, n_rooms: int, base: FragmentSettings, set_b: FragmentSettings) -> dict[str, list[FragmentScene]]:
+    """Chapter 2's validation sets: ``"A"`` from ``seed + 1`` with ``base``, ``"B"`` from ``seed + 2`` with ``set_b``.
+
+    Room ``i`` depends only on ``(seed, i)``, so the first rooms of a smaller set are the rooms of a larger one.
+    """
+    return {
+        "A": make_fragment_set(seed + 1, n_rooms, base, desc="validation set A"),
+        "B": make_fragment_set(seed + 2, n_rooms, set_b, desc="validation set B"),
+    }
+
+
 def write_fragment_scene(room: FragmentScene, folder: str | Path, name: str) -> Path:
     """Write a room's keyframes in the ScanNet raw-export layout and its GT in PlanarRecon's layout.
 
@@ -310,3 +333,18 @@ def write_fragment_scene(room: FragmentScene, folder: str | Path, name: str) -> 
     write_voxel_indices(gt_dir, frags[0].labels - 1)
     np.savetxt(gt_dir / "world_offset.txt", offset[None])
     return folder / name
+
+
+def fragment_views(room: FragmentScene) -> RoomViews:
+    """The room's keyframes, fragment after fragment, as one walkthrough (Chapter 3 runs PlanarNeRF on it).
+
+    Frames keep the fragments' depth cut at ``max_depth``; ``face_ids`` are not stored in a
+    fragment and are −1. Every frame is a keyframe of the walk (``keyframes`` = all).
+    """
+    frames = [
+        RGBDFrame(color, depth.astype(np.float32), ids.astype(np.int32), np.full(depth.shape, -1, dtype=np.int64))
+        for f in room.fragments
+        for color, depth, ids in zip(f.colors, f.depths, f.plane_ids)
+    ]
+    poses = np.concatenate([f.poses for f in room.fragments])
+    return RoomViews(room.scene, room.fragments[0].K, poses, frames, np.arange(len(frames)))

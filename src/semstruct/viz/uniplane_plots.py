@@ -109,8 +109,10 @@ def error_image(room: FragmentScene, errors_deg: np.ndarray, width: int = 320, h
     return np.where(img >= 0, img, np.nan)
 
 
-def plot_plane_panels(panels: list[tuple[str, np.ndarray]], *, errors: list[tuple[str, np.ndarray]] = (), max_error: float = 30.0) -> plt.Figure:
-    """One row of RGB panels (title, image) and, below, normal-error heat maps (red high, blue low)."""
+def plot_plane_panels(
+    panels: list[tuple[str, np.ndarray]], *, errors: list[tuple[str, np.ndarray]] = (), max_error: float = 30.0, error_label: str = "normal error (°)"
+) -> plt.Figure:
+    """One row of RGB panels (title, image) and, below, error heat maps (red high, blue low) labelled ``error_label``."""
     cols = max(len(panels), len(errors), 1)
     rows = 1 + (len(errors) > 0)
     fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 2.8 * rows), layout="constrained", squeeze=False)
@@ -124,5 +126,5 @@ def plot_plane_panels(panels: list[tuple[str, np.ndarray]], *, errors: list[tupl
         mappable = ax.imshow(image, cmap="jet", vmin=0.0, vmax=max_error)
         ax.set_title(title, fontsize=9)
     if mappable is not None:
-        fig.colorbar(mappable, ax=axes[1].tolist(), label="normal error (°)", shrink=0.8)
+        fig.colorbar(mappable, ax=axes[1].tolist(), label=error_label, shrink=0.8)
     return fig
