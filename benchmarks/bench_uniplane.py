@@ -23,6 +23,7 @@ import torch
 
 from results_file import publish
 from semstruct.analysis.resource_usage import measure
+from semstruct.analysis.uniplane_artifacts import load_uniplane_net
 from semstruct.analysis.uniplane_methods import METHODS, ChapterModels, InferenceSettings, reconstruct
 from semstruct.models.uniplane import UniPlaneConfig, UniPlaneNet
 from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_set
@@ -38,10 +39,7 @@ def _network(name: str) -> UniPlaneNet:
     """The chapter's trained network ``name`` if it exists, else an untrained one of the default size."""
     path = MODELS / f"{name}.pt"
     if path.exists():
-        saved = torch.load(path, weights_only=True)
-        net = UniPlaneNet(UniPlaneConfig(**saved["config"]))
-        net.load_state_dict(saved["state_dict"])
-        return net.eval()
+        return load_uniplane_net(path)
     queries, std = VARIANTS[name]
     return UniPlaneNet(UniPlaneConfig(use_queries=queries, use_std=std)).eval()
 
