@@ -383,3 +383,16 @@ def make_object(category: str, rng: np.random.Generator) -> ProceduralObject:
 def random_object(rng: np.random.Generator, categories: tuple[str, ...] = CATEGORIES) -> ProceduralObject:
     """:func:`make_object` of a category drawn uniformly from ``categories``."""
     return make_object(str(rng.choice(categories)), rng)
+
+
+def plain_textures(obj: ProceduralObject) -> ProceduralObject:
+    """``obj`` with every part in one colour (its faces' median): no stripes, spots or grain.
+
+    The simplified look of synthetic 3D-asset renders (Objaverse, which MVDream fine-tunes
+    on, §4.4.5) next to the textured "captured" objects; shape, parts and caption are kept.
+    """
+    colours = obj.face_colors.copy()
+    for part in np.unique(obj.face_parts):
+        faces = obj.face_parts == part
+        colours[faces] = np.median(obj.face_colors[faces], axis=0).astype(np.uint8)
+    return ProceduralObject(obj.mesh, colours, obj.face_parts, obj.part_names, obj.category, obj.caption)
