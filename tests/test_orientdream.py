@@ -100,3 +100,19 @@ def test_bad_inputs_are_named(base, data, tmp_path):
     torch.save({"x": 1}, tmp_path / "other.pt")
     with pytest.raises(ValueError, match="not a semstruct diffusion model file"):
         load_diffusion_model(tmp_path / "other.pt")
+
+
+@pytest.mark.parametrize("encoding", ["base", "text_suffix", "quaternion_sine", "camera_matrix"])
+def test_guidance_of_a_variant_conditions_like_its_sampler(base, data, encoding):
+    images, captions, poses = data
+    model = base if encoding == "base" else finetune_variant(base, encoding, images, captions, poses, STEPS, progress=False)[0]
+    guidance = model.guidance("a blue car", scale=4.0)
+    x, t = torch.randn(2, 3, 8, 8), torch.tensor([700, 300])
+    pose_t = torch.as_tensor(poses[:2])
+    cond, uncond = model.conditions(["a blue car"] * 2, poses[:2])
+    with torch.no_grad():
+        expected = model.unet(x, t, uncond.context, uncond.mask, uncond.camera)
+        expected = expected + 4.0 * (model.unet(x, t, cond.context, cond.mask, cond.camera) - expected)
+    az = torch.tensor([0.0, 60.0])
+    el = torch.tensor([0.0, 10.0])
+    torch.testing.assert_close(guidance.eps(x, t, pose_t, az, el), expected, atol=1e-5, rtol=1e-4)

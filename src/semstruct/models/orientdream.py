@@ -40,6 +40,7 @@ from semstruct.models.diffusion import (
 from semstruct.models.diffusion_unet import ConditionalUNet, UNetConfig
 from semstruct.models.orientation_encoding import KINDS, OrientationEmbedding, azimuth_elevation, view_suffix
 from semstruct.models.text_encoder import CaptionTokenizer, TextEncoder
+from semstruct.models.text_to_3d import DiffusionGuidance, camera_guidance, orientation_guidance, text_guidance
 
 __all__ = [
     "ENCODINGS",
@@ -103,6 +104,21 @@ class DiffusionModel:
             schedule=self.schedule, eta=eta,
         )
         return tensor_to_images(x)
+
+    def guidance(self, prompt: str, scale: float) -> DiffusionGuidance:
+        """This variant as the 2D prior of text-to-3D (:mod:`semstruct.models.text_to_3d`), in eval mode.
+
+        ``base`` + ``suffix`` is DreamFusion's prior, ``quaternion_sine`` OrientDream's,
+        ``camera_matrix`` MVDream's.
+        """
+        for module in (self.unet, self.text_encoder, self.orientation):
+            if module is not None:
+                module.eval()
+        if self.uses_camera:
+            return camera_guidance(self.unet, self.text_encoder, None, prompt, scale, self.schedule)
+        if self.orientation is not None:
+            return orientation_guidance(self.unet, self.text_encoder, self.orientation, prompt, scale, self.schedule)
+        return text_guidance(self.unet, self.text_encoder, prompt, scale, self.schedule, suffix=self.suffix)
 
 
 def with_view_suffixes(prompts: Sequence[str], poses) -> list[str]:
