@@ -48,6 +48,30 @@ stages:
     plots:
       - reports/ch3_planarnerf/plots
 
+  ch4_orientdream:
+    cmd: semstruct run ch4_orientdream
+    deps:
+      - notebooks/ch4_orientdream.ipynb
+      - src/semstruct
+    params:
+      - profile
+      - profiles
+      - ch4_orientdream
+    outs:
+      - reports/ch4_orientdream/ch4_orientdream.ipynb
+      - reports/ch4_orientdream/ch4_orientdream.rrd
+      - reports/ch4_orientdream/figures
+      - reports/ch4_orientdream/tables
+      - reports/ch4_orientdream/models
+      - reports/ch4_orientdream/objects
+      - reports/ch4_orientdream/meshes
+      - reports/ch4_orientdream/claims.json
+      - reports/ch4_orientdream/run.json
+    metrics:
+      - reports/ch4_orientdream/metrics.json
+    plots:
+      - reports/ch4_orientdream/plots
+
   ch7_wireframes:
     cmd: semstruct run ch7_wireframes
     deps:
@@ -124,6 +148,8 @@ stages:
       - reports/ch2_uniplane/run.json
       - reports/ch3_planarnerf/claims.json
       - reports/ch3_planarnerf/run.json
+      - reports/ch4_orientdream/claims.json
+      - reports/ch4_orientdream/run.json
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
       - reports/ch7_omniplane/claims.json
@@ -143,6 +169,10 @@ plots:
       x: rays
       y: fscore
       title: "Fig. 3.6 F-score against rays per iteration"
+  - reports/ch4_orientdream/plots/diffusion_loss.csv:
+      x: step
+      y: loss
+      title: "Chapter 4 Eq. (4.5) training loss of the base model and every fine-tune"
   - reports/ch7_wireframes/plots/scree.csv:
       x: factor
       y: variance_explained

@@ -35,6 +35,32 @@ profiles:
       extra_width: 48
       extra_height: 36
       progress_steps: 2
+    ch4_orientdream:
+      n_objects: 16
+      n_plain_objects: 16
+      n_test_objects: 8
+      views_per_object: 8
+      unet_channels: [16, 32, 32]
+      context_dim: 32
+      base_steps: 30
+      finetune_steps: 10
+      batch_size: 16
+      ddim_steps: 5
+      n_prompts: 4
+      samples_per_prompt: 2
+      orientation_samples: 1
+      evaluator_epochs: 2
+      t3d_prompts: 1
+      sds_iterations: 6
+      decoupled_iterations: 3
+      nerf_steps_per_eval: 2
+      t3d_batch: 1
+      t3d_samples: 12
+      ablation_nerf_steps: [1, 2]
+      ablation_schedules: [constant, linear]
+      ring_views: 4
+      janus_views: 8
+      mesh_resolution: 16
     ch7_wireframes:
       n_buildings: 6
       severities: [0.5, 1.0]
@@ -99,6 +125,34 @@ profiles:
       extra_frames: 2000
       extra_width: 1200
       extra_height: 680
+    ch4_orientdream:
+      n_objects: 20000
+      n_plain_objects: 20000
+      n_test_objects: 2000
+      views_per_object: 30
+      image_size: 64
+      unet_channels: [64, 128, 256]
+      context_dim: 256
+      base_steps: 200000
+      finetune_steps: 50000
+      batch_size: 64
+      lr: 0.0001
+      guidance_scale: 7.5
+      ddim_steps: 50
+      n_prompts: 397
+      samples_per_prompt: 10
+      orientation_samples: 4
+      evaluator_epochs: 30
+      t3d_prompts: 64
+      sds_iterations: 10000
+      sds_guidance: 100.0
+      decoupled_iterations: 2500
+      decoupled_guidance: 7.5
+      t3d_batch: 4
+      t3d_samples: 64
+      ring_views: 16
+      janus_views: 32
+      mesh_resolution: 128
     ch7_wireframes:
       n_buildings: 100
       property_trials: 100
@@ -204,6 +258,47 @@ ch3_planarnerf:
   extra_width: 96
   extra_height: 72
   progress_steps: 4
+
+# Chapter 4 OrientDream (notebooks/ch4_orientdream.ipynb)
+ch4_orientdream:
+  seed: 0
+  n_objects: 120
+  n_plain_objects: 120
+  n_test_objects: 24
+  views_per_object: 16
+  image_size: 32
+  unet_channels: [32, 48, 64]
+  context_dim: 64
+  base_steps: 500
+  finetune_steps: 100
+  batch_size: 32
+  lr: 0.001
+  finetune_lr: 0.0003
+  p_uncond: 0.1
+  guidance_scale: 3.0
+  ddim_steps: 20
+  ddim_eta: 1.0
+  n_prompts: 8
+  samples_per_prompt: 8
+  orientation_samples: 1
+  view_elevation: 15.0
+  evaluator_epochs: 10
+  t3d_prompts: 3
+  sds_iterations: 150
+  sds_guidance: 20.0
+  decoupled_iterations: 40
+  nerf_steps_per_eval: 4
+  decoupled_guidance: 3.0
+  step_start: 1.0
+  step_end: 0.25
+  t3d_batch: 2
+  t3d_lr: 0.01
+  t3d_samples: 24
+  ablation_nerf_steps: [1, 4]
+  ablation_schedules: [constant, linear]
+  ring_views: 8
+  janus_views: 16
+  mesh_resolution: 48
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:

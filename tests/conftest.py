@@ -16,6 +16,17 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
+@pytest.fixture
+def one_torch_thread():
+    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def tool_env() -> dict[str, str]:
     """The environment for the venv's command-line tools (semstruct, dvc)."""
     env = dict(os.environ)

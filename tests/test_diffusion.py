@@ -27,13 +27,7 @@ from semstruct.render.object_views import orbit_pose
 TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _alphas_cumprod_np(kind="scaled_linear", t=1000):

@@ -8,13 +8,7 @@ from semstruct.models.hash_grid import HashGrid, level_resolutions, one_blob
 BOUNDS = [[-1.0, -2.0, 0.0], [1.0, 2.0, 1.0]]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_level_resolutions_geometric():

@@ -14,13 +14,7 @@ from semstruct.render.raycast import default_intrinsics
 from semstruct.synth.objects import make_object
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _with_moments(rng, n: int, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:

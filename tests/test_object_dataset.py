@@ -60,6 +60,8 @@ def test_plain_style_keeps_shapes_and_drops_patterns(tmp_path):
     flat = plain_textures(obj)
     for part in np.unique(obj.face_parts):
         assert len(np.unique(flat.face_colors[obj.face_parts == part], axis=0)) == 1
-    assert flat.caption == obj.caption and flat.mesh is obj.mesh
+    assert flat.mesh is obj.mesh and flat.category == obj.category
+    striped = next(o for o in (make_object("cat", np.random.default_rng(k)) for k in range(50)) if "striped" in o.caption)
+    assert plain_textures(striped).caption == striped.caption.replace("striped ", "").replace("a orange", "an orange")
     with pytest.raises(ValueError, match="style must be one of"):
         write_object_dataset(tmp_path / "x", 1, 1, style="cartoon")

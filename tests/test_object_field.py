@@ -19,12 +19,7 @@ from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class ConstantField:

@@ -23,13 +23,7 @@ from semstruct.models.orientation_encoding import (
 from semstruct.render.object_views import orbit_pose
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _angle(q0: torch.Tensor, q1: torch.Tensor) -> torch.Tensor:

@@ -21,12 +21,7 @@ TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=16, heads
 STEPS = DiffusionTrainSettings(steps=3, batch_size=4, seed=0)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

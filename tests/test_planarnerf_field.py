@@ -21,13 +21,7 @@ SMALL = PlanarNeRFConfig(levels=6, log2_table=11, base_resolution=4, voxel_sdf=3
 UNIT = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class AnalyticPlaneField(nn.Module):

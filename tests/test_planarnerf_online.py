@@ -24,13 +24,7 @@ SMALL = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0
 FAST = OnlineSettings(iterations_per_frame=4, rays=256, keyframe_every=2, n_samples=16, field_config=SMALL)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

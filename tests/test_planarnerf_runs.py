@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch
 
 from semstruct.analysis.planarnerf_eval import evaluate_on_room
 from semstruct.analysis.planarnerf_runs import depth_bounds, rgbd_scene_views, run_and_score
@@ -20,12 +19,7 @@ SMALL = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0
 FAST = OnlineSettings(iterations_per_frame=3, rays=256, keyframe_every=2, n_samples=12, field_config=SMALL)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

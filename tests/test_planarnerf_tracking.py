@@ -23,13 +23,7 @@ LO, HI = np.array([0.0, 0.0, 0.0]), np.array([4.0, 3.0, 2.6])  # the analytic ro
 TRUNC = 0.1
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _colour(x):

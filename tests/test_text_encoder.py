@@ -8,13 +8,7 @@ from semstruct.models.text_encoder import SPECIAL_TOKENS, CaptionTokenizer, Text
 CAPTIONS = ["a red car", "a spotted green chair", "a white mug, front view", "an orange cat, side view"]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Small tensors: a second intra-op thread only adds contention on the shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_split_words():

@@ -27,12 +27,7 @@ from semstruct.models.text_to_3d import (
 from semstruct.render.raycast import default_intrinsics
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 SIZE = 16

@@ -65,6 +65,15 @@ def one_blob(x: torch.Tensor, bins: int = 16) -> torch.Tensor:
     return (0.5 * (erf[..., 1:] - erf[..., :-1])).reshape(*x.shape[:-1], x.shape[-1] * bins)
 
 
+def _gather_column(column: torch.Tensor, rows: torch.Tensor, nd: int, hashed_start: int, out: torch.Tensor) -> None:
+    """``out[l, k, n] = column[rows[l, k, n]]`` (dense levels ``[:nd]``) or ``column[hashed_start + rows[l, k, n]]`` (hashed), in place."""
+    n_levels = rows.shape[0]
+    if nd:
+        torch.index_select(column, 0, rows[:nd].reshape(-1), out=out[:nd].view(-1))
+    if nd < n_levels:
+        torch.index_select(column[hashed_start:], 0, rows[nd:].reshape(-1), out=out[nd:].view(-1))
+
+
 class _WeightedGather(torch.autograd.Function):
     """Trilinear lookup ``(N, L · F)`` from corner-major rows and weights; gradients for ``table`` and ``weights``.
 
@@ -93,10 +102,7 @@ class _WeightedGather(torch.autograd.Function):
 
         g = torch.empty_like(weights)
         for f in range(n_feat):
-            if nd:
-                torch.index_select(cols[f], 0, rows[:nd].reshape(-1), out=g[:nd].view(-1))
-            if nd < n_levels:
-                torch.index_select(cols[f, hashed_start:], 0, rows[nd:].reshape(-1), out=g[nd:].view(-1))
+            _gather_column(cols[f], rows, nd, hashed_start, g)
             torch.sum(g.mul_(weights), dim=1, out=out[:, f])
         # Column l · F + f of the result is out[l, f]: a transposed view, no copy (mm takes it as is).
         return out.view(n_levels * n_feat, n).t()
@@ -123,10 +129,7 @@ class _WeightedGather(torch.autograd.Function):
             grad_weights = torch.zeros_like(weights)
             vals = torch.empty_like(weights)
             for f in range(n_feat):
-                if nd:
-                    torch.index_select(cols[f], 0, rows[:nd].reshape(-1), out=vals[:nd].view(-1))
-                if nd < n_levels:
-                    torch.index_select(cols[f, hashed_start:], 0, rows[nd:].reshape(-1), out=vals[nd:].view(-1))
+                _gather_column(cols[f], rows, nd, hashed_start, vals)
                 grad_weights.addcmul_(vals, g[f][:, None, :])
         return grad_table, None, grad_weights, None, None
 

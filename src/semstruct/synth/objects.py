@@ -389,10 +389,13 @@ def plain_textures(obj: ProceduralObject) -> ProceduralObject:
     """``obj`` with every part in one colour (its faces' median): no stripes, spots or grain.
 
     The simplified look of synthetic 3D-asset renders (Objaverse, which MVDream fine-tunes
-    on, §4.4.5) next to the textured "captured" objects; shape, parts and caption are kept.
+    on, §4.4.5) next to the textured "captured" objects. Shape and parts are kept; the
+    caption loses its pattern word (``"a striped orange cat"`` → ``"an orange cat"``).
     """
     colours = obj.face_colors.copy()
     for part in np.unique(obj.face_parts):
         faces = obj.face_parts == part
         colours[faces] = np.median(obj.face_colors[faces], axis=0).astype(np.uint8)
-    return ProceduralObject(obj.mesh, colours, obj.face_parts, obj.part_names, obj.category, obj.caption)
+    words = [w for w in obj.caption.split()[1:] if w not in _PATTERNS]
+    caption = f"{'an' if words[0][0] in 'aeiou' else 'a'} {' '.join(words)}"
+    return ProceduralObject(obj.mesh, colours, obj.face_parts, obj.part_names, obj.category, caption)
