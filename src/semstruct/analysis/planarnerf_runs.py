@@ -24,6 +24,7 @@ from semstruct.analysis.planarnerf_eval import evaluate_mesh, evaluate_on_room
 from semstruct.analysis.resource_usage import measure
 from semstruct.io.rgbd_frames import RGBDFrames
 from semstruct.models.geometric_prior import backproject
+from semstruct.models.planarnerf import PlanarNeRFConfig
 from semstruct.models.planarnerf_mesh import cull_to_views, extract_mesh
 from semstruct.models.planarnerf_online import OnlineResult, OnlineSettings, run_online
 from semstruct.render.raycast import RGBDFrame
@@ -90,7 +91,7 @@ def run_and_score(
         result = run_online(views, settings, bounds=bounds, progress=progress, frame_limit=frame_limit, on_frame=on_frame)
     used = np.arange(result.n_frames)
     vertices, faces, labels = extract_mesh(result.field, result.bounds, mesh_resolution)
-    trunc = (settings.field_config.trunc if settings.field_config else None) or 0.1
+    trunc = (settings.field_config or PlanarNeRFConfig()).trunc
     vertices, faces, labels = cull_to_views(
         vertices, faces, labels, views.K, views.poses[used], np.stack([views.frames[i].depth for i in used]), margin=trunc
     )
