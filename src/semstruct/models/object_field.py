@@ -191,9 +191,12 @@ class RayRender(NamedTuple):
 
 
 def _background(background, like: torch.Tensor) -> torch.Tensor:
+    """``background`` as ``(3,)``, or ``(R, 3)`` for one colour per ray of ``like`` ``(R, 3)``."""
     bg = torch.as_tensor(background, dtype=like.dtype, device=like.device)
+    if bg.ndim == 2 and tuple(bg.shape) == tuple(like.shape):
+        return bg
     if bg.ndim > 1 or (bg.ndim == 1 and bg.shape[0] != 3):
-        raise ValueError(f"background must be a scalar or an RGB triple, got shape {tuple(bg.shape)}")
+        raise ValueError(f"background must be a scalar, an RGB triple or one RGB per ray {tuple(like.shape)}, got shape {tuple(bg.shape)}")
     return bg.expand(3)
 
 
@@ -223,8 +226,8 @@ def render_rays(
     n_samples : int
         ``N`` samples, one per equal bin of ``[near, far]``, each bin's width its ``δ``
         (so ``Σ δ`` is exactly the interval length).
-    background : float or (3,)
-        Colour behind the field (1 = white, as the object views).
+    background : float, (3,) or (R, 3)
+        Colour behind the field (1 = white, as the object views), or one per ray.
     generator, perturb
         With ``perturb``, each sample sits uniformly at random in its bin (stratified
         sampling, drawn from ``generator``); otherwise at the bin centre.

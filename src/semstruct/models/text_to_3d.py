@@ -36,7 +36,7 @@ from tqdm.auto import tqdm
 
 from semstruct.models.diffusion import Condition, NoiseSchedule, guided_eps, make_condition, sds_grad
 from semstruct.models.diffusion_unet import ConditionalUNet
-from semstruct.models.object_field import ObjectField, render_views
+from semstruct.models.object_field import render_views
 from semstruct.models.orientation_encoding import OrientationEmbedding, view_suffix
 from semstruct.models.text_encoder import TextEncoder
 from semstruct.render.object_views import DEFAULT_DISTANCE, orbit_pose
@@ -50,6 +50,7 @@ __all__ = [
     "DecoupledSettings",
     "DiffusionGuidance",
     "Guidance",
+    "Renderer",
     "SDSSettings",
     "anneal",
     "camera_guidance",
@@ -249,16 +250,20 @@ def text_guidance(
     scale: float = 100.0,
     schedule: NoiseSchedule | None = None,
     suffix: bool = True,
+    negative_prompt: str = "",
 ) -> DiffusionGuidance:
     """DreamFusion's prior: the text-only model, each view prompted ``prompt + view_suffix(azimuth, elevation)``.
 
-    With ``suffix=False`` every view gets the bare prompt. The unconditional prompt is ``""``.
+    With ``suffix=False`` every view gets the bare prompt. The unconditional prompt is
+    ``negative_prompt`` (``""`` by default): a negative prompt takes the place of the empty
+    one in classifier-free guidance, as Stable Diffusion pipelines and threestudio use it,
+    so the guidance pushes away from it (the DreamFusion editing baseline of Table 5.1).
     """
     _check_pair(unet, text_encoder, camera=False)
 
     def conditions(poses, azimuths, elevations):
         tails = [view_suffix(a, e) if suffix else "" for a, e in zip(azimuths.tolist(), elevations.tolist())]
-        return make_condition(text_encoder, [prompt + s for s in tails]), make_condition(text_encoder, [""] * len(tails))
+        return make_condition(text_encoder, [prompt + s for s in tails]), make_condition(text_encoder, [negative_prompt] * len(tails))
 
     return DiffusionGuidance(unet, conditions, scale, schedule)
 
@@ -471,27 +476,35 @@ def _timesteps(bounds: Sequence[float], n: int, timesteps: int, generator: torch
     return torch.randint(lo, hi + 1, (n,), generator=generator)
 
 
-def _optimizer(field: ObjectField, settings) -> torch.optim.Adam:
+Renderer = Callable[[CameraBatch], torch.Tensor]
+"""``render(cameras) → (B, 3, H, W)`` images in ``[0, 1]``, differentiable in the optimised module."""
+
+
+def _optimizer(field: torch.nn.Module, settings) -> torch.optim.Adam:
     return torch.optim.Adam(field.parameters(), lr=settings.lr, betas=(0.9, 0.99), eps=settings.adam_eps)
 
 
-def _render(field, cams: CameraBatch, settings, generator: torch.Generator) -> torch.Tensor:
-    """Renderings of ``cams`` as diffusion images ``x = 2 · rgb − 1`` ``(B, 3, H, W)``."""
-    rgb = render_views(
-        field, cams.poses, cams.K, settings.width, settings.height,
-        n_samples=settings.n_samples, background=settings.background, generator=generator, perturb=settings.perturb,
-    )
+def _render(field, cams: CameraBatch, settings, generator: torch.Generator, render: Renderer | None) -> torch.Tensor:
+    """Renderings of ``cams`` as diffusion images ``x = 2 · rgb − 1`` ``(B, 3, H, W)``: ``render`` if given, else volume rendering of ``field``."""
+    if render is not None:
+        rgb = render(cams)
+    else:
+        rgb = render_views(
+            field, cams.poses, cams.K, settings.width, settings.height,
+            n_samples=settings.n_samples, background=settings.background, generator=generator, perturb=settings.perturb,
+        )
     return 2.0 * rgb - 1.0
 
 
 def optimize_sds(
-    field: ObjectField,
+    field: torch.nn.Module,
     guidance: Guidance,
     ranges: CameraRanges,
     settings: SDSSettings,
     *,
     progress: bool = True,
-    on_step: Callable[[int, ObjectField], None] | None = None,
+    on_step: Callable[[int, torch.nn.Module], None] | None = None,
+    render: Renderer | None = None,
 ) -> pd.DataFrame:
     """Score distillation (DreamFusion, §4.3.2's SDS pipeline): optimise ``field`` in place.
 
@@ -500,7 +513,8 @@ def optimize_sds(
     ``x_t = √ᾱ_t x + √(1 − ᾱ_t) ε``, asks the guidance for ``ε̂`` once (no gradient
     through the UNet) and back-propagates ``w(t) (ε̂ − ε)``, ``w(t) = 1 − ᾱ_t``, into the
     rendering (:func:`~semstruct.models.diffusion.sds_grad`), then takes one Adam step.
-    ``on_step(step, field)`` runs after every step.
+    ``on_step(step, field)`` runs after every step. ``field`` is any module whose parameters
+    are optimised; ``render`` replaces its volume rendering (e.g. a rasterised DMTet, §5.3.3).
 
     Returns
     -------
@@ -519,7 +533,7 @@ def optimize_sds(
     for step in bar:
         tic = time.perf_counter()
         cams = sample_cameras(ranges, settings.batch, gen, width=settings.width, height=settings.height)
-        x = _render(field, cams, settings, gen)
+        x = _render(field, cams, settings, gen, render)
         t = _timesteps(settings.t_range, settings.batch, schedule.timesteps, gen)
         noise = torch.randn(x.shape, generator=gen)
         x_t = schedule.q_sample(x.detach(), t, noise)
@@ -540,13 +554,14 @@ def optimize_sds(
 
 
 def optimize_decoupled(
-    field: ObjectField,
+    field: torch.nn.Module,
     guidance: Guidance,
     ranges: CameraRanges,
     settings: DecoupledSettings,
     *,
     progress: bool = True,
-    on_step: Callable[[int, ObjectField], None] | None = None,
+    on_step: Callable[[int, torch.nn.Module], None] | None = None,
+    render: Renderer | None = None,
 ) -> pd.DataFrame:
     """Decoupled back-propagation (§4.3.3, Fig. 4.5): a DDIM target per diffusion evaluation, then plain-MSE NeRF updates.
 
@@ -586,7 +601,7 @@ def optimize_decoupled(
     for step in bar:
         tic = time.perf_counter()
         cams = sample_cameras(ranges, settings.batch, gen, width=settings.width, height=settings.height)
-        x = _render(field, cams, settings, gen)
+        x = _render(field, cams, settings, gen, render)
         t = _timesteps(settings.t_bounds(step), settings.batch, schedule.timesteps, gen)
         noise = torch.randn(x.shape, generator=gen)
         x_t = schedule.q_sample(x.detach(), t, noise)
@@ -596,7 +611,7 @@ def optimize_decoupled(
         losses = []
         for inner in range(settings.nerf_steps_per_eval):
             if inner:
-                x = _render(field, cams, settings, gen)
+                x = _render(field, cams, settings, gen, render)
             loss = F.mse_loss(x, target)
             opt.zero_grad(set_to_none=True)
             loss.backward()
