@@ -16,26 +16,15 @@ exit 1 on FAIL.
 from __future__ import annotations
 
 import sys
-import time
 
-import numpy as np
 import torch
 
-from results_file import publish
+from results_file import median_seconds, publish
 from semstruct.models.dmtet import DMTet, DMTetConfig, marching_tetrahedra, sphere_init
 
 RESOLUTIONS = (16, 24, 32)
 TARGET_RESOLUTION, TARGET_MS = 24, 150.0
 
-
-def _median_seconds(fn, repeats: int = 7) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        tic = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - tic)
-    return float(np.median(times))
 
 
 def main() -> int:
@@ -58,9 +47,9 @@ def main() -> int:
             mesh_verts, _ = dmtet.mesh()
             (mesh_verts.norm(dim=1) - 0.4).square().mean().backward()
 
-        marching = _median_seconds(lambda: marching_tetrahedra(deformed, dmtet.grid_tets, sdf))
-        forward = _median_seconds(dmtet.mesh)
-        backward = _median_seconds(step)
+        marching = median_seconds(lambda: marching_tetrahedra(deformed, dmtet.grid_tets, sdf), 7)
+        forward = median_seconds(dmtet.mesh, 7)
+        backward = median_seconds(step, 7)
         if resolution == TARGET_RESOLUTION:
             target_ms = 1e3 * backward
         lines.append(

@@ -21,7 +21,7 @@ import time
 import numpy as np
 import torch
 
-from results_file import publish
+from results_file import median_seconds, publish
 from semstruct.models.diffusion import Condition, DiffusionTrainSettings, NoiseSchedule, train_diffusion
 from semstruct.models.diffusion_unet import ConditionalUNet, UNetConfig
 from semstruct.models.object_field import ObjectField, render_views
@@ -29,15 +29,6 @@ from semstruct.models.orientation_encoding import OrientationEmbedding
 from semstruct.models.text_encoder import CaptionTokenizer, TextEncoder
 from semstruct.models.text_to_3d import CameraRanges, DecoupledSettings, SDSSettings, orientation_guidance, optimize_decoupled, optimize_sds, sample_cameras
 
-
-def _median_seconds(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        tic = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - tic)
-    return float(np.median(times))
 
 
 def main() -> int:
@@ -57,7 +48,7 @@ def main() -> int:
     cond = Condition(context.detach(), mask)
     t = torch.full((64,), 500)
     with torch.no_grad():
-        sample_rate = 64 / _median_seconds(lambda: (unet(images, t, cond.context, cond.mask), unet(images, t, cond.context, cond.mask)), 3)
+        sample_rate = 64 / median_seconds(lambda: (unet(images, t, cond.context, cond.mask), unet(images, t, cond.context, cond.mask)), 3)
 
     field = ObjectField()
     cams = sample_cameras(CameraRanges(), 2, torch.Generator().manual_seed(0))
@@ -65,7 +56,7 @@ def main() -> int:
     def render_step():
         render_views(field, cams.poses, cams.K, 32, 32, n_samples=24, perturb=True).mean().backward()
 
-    rays_rate = 2 * 32 * 32 / _median_seconds(render_step, 5)
+    rays_rate = 2 * 32 * 32 / median_seconds(render_step, 5)
 
     guidance = orientation_guidance(unet, text, OrientationEmbedding("quaternion_sine", 64).eval(), "a red bunny", 20.0, NoiseSchedule())
     sds = optimize_sds(ObjectField(), guidance, CameraRanges(), SDSSettings(iterations=12, batch=2, n_samples=24), progress=False)

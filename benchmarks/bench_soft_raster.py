@@ -16,28 +16,18 @@ threestudio, on a GPU); PASS/FAIL, exit 1 on FAIL.
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 import torch
 import trimesh
 
-from results_file import publish
+from results_file import median_seconds, publish
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 from semstruct.render.soft_raster import DEFAULT_SIGMA, rasterize
 
 BATCH, SIZE, REPEATS, TARGET = 4, 64, 7, 20.0
 
-
-def _median_seconds(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        tic = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - tic)
-    return float(np.median(times))
 
 
 def main() -> int:
@@ -65,8 +55,8 @@ def main() -> int:
             out = rasterize(verts, faces, colors, poses, K, SIZE, SIZE)
             (out.image.square().mean() + out.alpha.mean()).backward()
 
-        fwd = BATCH / _median_seconds(forward, REPEATS)
-        both = BATCH / _median_seconds(step, REPEATS)
+        fwd = BATCH / median_seconds(forward, REPEATS)
+        both = BATCH / median_seconds(step, REPEATS)
         rates[len(faces)] = both
         lines.append(f"| icosphere({subdivisions}) | {len(faces)} | {covered:.0f} | {fwd:.0f} | {both:.0f} |")
     verdict = "PASS" if rates[5120] >= TARGET else "FAIL"

@@ -52,15 +52,17 @@ def up_clip(model, original, edited, masks) -> float:
     return float(torch.nn.functional.cosine_similarity(ea, eb, dim=-1).mean())
 
 
-def winding_numbers(points: np.ndarray, triangles: np.ndarray, chunk: int = 4096) -> np.ndarray:
+def winding_numbers(points: np.ndarray, triangles: np.ndarray, pairs: int = 1 << 21) -> np.ndarray:
     """Generalised winding number (P,) of closed triangle soups ``triangles`` (F, 3, 3) at ``points`` (P, 3).
 
     Sum of the signed solid angles of the triangles seen from each point over 4π (Van
     Oosterom & Strackee): about 1 inside one closed, outward-oriented shell, the number of
-    shells inside several overlapping ones, 0 outside.
+    shells inside several overlapping ones, 0 outside. Points go in chunks of about
+    ``pairs`` point–triangle pairs.
     """
     tri = torch.as_tensor(np.asarray(triangles), dtype=torch.float64)
     pts = torch.as_tensor(np.asarray(points), dtype=torch.float64)
+    chunk = max(1, pairs // max(len(tri), 1))
     out = []
     for s in range(0, len(pts), chunk):
         rel = tri[None] - pts[s : s + chunk, None, None, :]  # (P, F, 3, 3)
@@ -80,7 +82,15 @@ def part_occupancy(obj: ProceduralObject, points: np.ndarray) -> np.ndarray:
     """
     points = np.asarray(points, dtype=np.float64)
     tris = obj.mesh.triangles
-    winding = np.stack([winding_numbers(points, tris[obj.face_parts == k]) for k in range(len(obj.part_names))])
+    winding = np.zeros((len(obj.part_names), len(points)))
+    for k in range(len(obj.part_names)):
+        part = tris[obj.face_parts == k]
+        if not len(part):
+            continue
+        # outside its bounding box a closed part winds 0: only the points inside need the solid angles
+        lo, hi = part.reshape(-1, 3).min(axis=0), part.reshape(-1, 3).max(axis=0)
+        inside = np.flatnonzero(((points >= lo) & (points <= hi)).all(axis=1))
+        winding[k, inside] = winding_numbers(points[inside], part)
     label = winding.argmax(axis=0)
     return np.where(winding.max(axis=0) > 0.5, label, -1)
 
