@@ -72,6 +72,30 @@ stages:
     plots:
       - reports/ch4_orientdream/plots
 
+  ch5_ea3d:
+    cmd: semstruct run ch5_ea3d
+    deps:
+      - notebooks/ch5_ea3d.ipynb
+      - src/semstruct
+      - reports/ch4_orientdream/models
+    params:
+      - profile
+      - profiles
+      - ch5_ea3d
+    outs:
+      - reports/ch5_ea3d/ch5_ea3d.ipynb
+      - reports/ch5_ea3d/ch5_ea3d.rrd
+      - reports/ch5_ea3d/figures
+      - reports/ch5_ea3d/tables
+      - reports/ch5_ea3d/models
+      - reports/ch5_ea3d/meshes
+      - reports/ch5_ea3d/claims.json
+      - reports/ch5_ea3d/run.json
+    metrics:
+      - reports/ch5_ea3d/metrics.json
+    plots:
+      - reports/ch5_ea3d/plots
+
   ch7_wireframes:
     cmd: semstruct run ch7_wireframes
     deps:
@@ -150,6 +174,8 @@ stages:
       - reports/ch3_planarnerf/run.json
       - reports/ch4_orientdream/claims.json
       - reports/ch4_orientdream/run.json
+      - reports/ch5_ea3d/claims.json
+      - reports/ch5_ea3d/run.json
       - reports/ch7_wireframes/claims.json
       - reports/ch7_wireframes/run.json
       - reports/ch7_omniplane/claims.json
@@ -173,6 +199,14 @@ plots:
       x: step
       y: loss
       title: "Chapter 4 Eq. (4.5) training loss of the base model and every fine-tune"
+  - reports/ch5_ea3d/plots/fig5_7_init_convergence.csv:
+      x: step
+      y: loss
+      title: "Fig. 5.7 distillation loss with 3D-mask and sphere initialisation"
+  - reports/ch5_ea3d/plots/fig5_6_resolution.csv:
+      x: resolution
+      y: iou_3d
+      title: "Fig. 5.6 3D mask IoU against segmentation resolution"
   - reports/ch7_wireframes/plots/scree.csv:
       x: factor
       y: variance_explained

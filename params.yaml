@@ -61,6 +61,28 @@ profiles:
       ring_views: 4
       janus_views: 8
       mesh_resolution: 16
+    ch5_ea3d:
+      scenes: ["leaf:ladybug+mug"]
+      view_size: 32
+      train_views: 12
+      nerf_iterations: 40
+      nerf_rays: 512
+      segmenter_objects: 12
+      segmenter_views: 3
+      segmenter_steps: 20
+      mask_views: 6
+      occupancy_iterations: 30
+      occupancy_rays: 256
+      occupancy_samples: 12
+      dmtet_resolution: 10
+      init_iterations: 30
+      distill_iterations: 10
+      distill_views: 2
+      segmentation_resolutions: [16, 32]
+      ablation_distill_iterations: 5
+      sds_iterations: 4
+      clip_objects: 12
+      clip_epochs: 1
     ch7_wireframes:
       n_buildings: 6
       severities: [0.5, 1.0]
@@ -153,6 +175,30 @@ profiles:
       ring_views: 16
       janus_views: 32
       mesh_resolution: 128
+    ch5_ea3d:
+      scenes: ["leaf:ladybug", "leaf:mouse", "leaf:bird", "leaf:mug", "bunny:hat", "bunny:crown", "pear:stem", "pear:candle",
+               "leaf:ladybug+mug", "leaf:mouse+bird"]
+      view_size: 256
+      train_views: 100
+      nerf_iterations: 10000
+      nerf_rays: 4096
+      segmenter_objects: 4000
+      segmenter_views: 16
+      segmenter_steps: 20000
+      mask_views: 100
+      occupancy_iterations: 5000
+      occupancy_rays: 4096
+      occupancy_samples: 128
+      dmtet_resolution: 128
+      init_iterations: 1000
+      distill_iterations: 5000
+      distill_views: 8
+      segmentation_resolutions: [32, 64, 128, 256]
+      ablation_distill_iterations: 2000
+      sds_iterations: 10000
+      sds_guidance: 100.0
+      clip_objects: 4000
+      clip_epochs: 30
     ch7_wireframes:
       n_buildings: 100
       property_trials: 100
@@ -299,6 +345,42 @@ ch4_orientdream:
   ring_views: 8
   janus_views: 16
   mesh_resolution: 48
+
+# Chapter 5 EA3D (notebooks/ch5_ea3d.ipynb)
+ch5_ea3d:
+  seed: 0
+  ch4_dir: reports/ch4_orientdream
+  sam_checkpoint: null
+  sam_model_type: vit_b
+  scenes: ["leaf:ladybug", "bunny:hat", "pear:stem", "leaf:ladybug+mug"]
+  view_size: 64
+  train_views: 32
+  nerf_iterations: 300
+  nerf_rays: 1024
+  depth_threshold: 1.0
+  depth_eps: 0.5
+  segmenter_objects: 120
+  segmenter_views: 6
+  segmenter_steps: 400
+  prompt: text
+  mask_views: 16
+  occupancy_iterations: 200
+  occupancy_rays: 512
+  occupancy_samples: 24
+  global_weight: 1.0
+  occupancy_threshold: 0.5
+  dmtet_resolution: 24
+  init_iterations: 200
+  distill_iterations: 150
+  distill_views: 4
+  segmentation_resolutions: [16, 32, 64, 128]
+  ablation_distill_iterations: 80
+  edit_category: bird
+  sds_iterations: 100
+  sds_guidance: 20.0
+  sds_lr: 0.01
+  clip_objects: 160
+  clip_epochs: 8
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:

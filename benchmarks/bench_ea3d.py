@@ -1,0 +1,78 @@
+"""Chapter 5 cost of a view's mask: the occupancy networks (Eqs. 5.1–5.2) against the promptable segmenter.
+
+Run ``python benchmarks/bench_ea3d.py``; prints a table and writes ``benchmarks/results/ea3d.md``.
+At the default profile's sizes (64×64 views, 24 samples per ray, the default
+:class:`~semstruct.models.ea3d.OccupancyConfig` and :class:`~semstruct.models.part_segmenter.PartSegmenter`),
+one thread: FLOPs (``torch.utils.flop_counter``; hash-grid gathers are not counted) and
+wall time of one view's mask from each, the occupancy training step, and a DMTet
+distillation step (2 DMTets, 4 views at 64×64).
+
+Target (§5.4.3's point, 0.0012 vs 14 GFLOPs): a view's mask from the occupancy networks
+costs fewer FLOPs than one segmenter pass; PASS/FAIL, exit 1 on FAIL.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from results_file import median_seconds, publish
+from semstruct.models.dmtet import DMTetConfig
+from semstruct.models.ea3d import OccupancyNetwork, max_along_ray, render_occupancy_masks
+from semstruct.models.ea3d_distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
+from semstruct.models.part_segmenter import PartSegmenter
+from semstruct.render.object_views import orbit_pose
+from semstruct.render.raycast import default_intrinsics
+
+SIZE, SAMPLES = 64, 24
+
+
+
+def _flops(fn) -> int:
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return counter.get_total_flops()
+
+
+def main() -> int:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    K = default_intrinsics(SIZE, SIZE)
+    pose = orbit_pose(30.0, 20.0)[None]
+    nets = [OccupancyNetwork().eval(), OccupancyNetwork().eval()]
+    segmenter = PartSegmenter().eval()
+    image = torch.zeros(1, 3, SIZE, SIZE)
+    prompt = segmenter.encode_prompts((SIZE, SIZE), boxes=torch.tensor([[8.0, 8.0, 40.0, 40.0]]))
+    points = torch.rand(SIZE * SIZE, SAMPLES, 3) * 2 - 1
+    with torch.no_grad():
+        occ_flops = _flops(lambda: max_along_ray(nets[0], points))
+        seg_flops = _flops(lambda: segmenter(image, prompt))
+        occ_ms = 1e3 * median_seconds(lambda: render_occupancy_masks(nets[:1], pose, K, SIZE, SIZE, n_samples=SAMPLES))
+        seg_ms = 1e3 * median_seconds(lambda: segmenter(image, prompt))
+
+    box = lambda x: (x.abs() < 0.4).all(dim=-1).float()  # noqa: E731
+    dmtets = [init_dmtet(box, DMTetConfig(grid_resolution=24, seed=k), "mask", iterations=50)[0] for k in range(2)]
+    poses = np.stack([orbit_pose(a, 20.0) for a in np.linspace(0, 360, 8, endpoint=False)])
+    targets = DistillTargets(poses, K, torch.rand(8, 3, SIZE, SIZE), torch.rand(2, 8, SIZE, SIZE))
+    history = distill_dmtets(dmtets, targets, DistillSettings(iterations=6, views_per_step=4), progress=False)
+    distill_ms = 1e3 * float(np.median(np.diff(history["elapsed"].to_numpy())))
+
+    lines = [
+        "| quantity | value |", "|---|---:|",
+        f"| occupancy network GFLOPs per view ({SIZE}×{SIZE}, {SAMPLES} samples) | {occ_flops / 1e9:.4f} |",
+        f"| segmenter GFLOPs per view | {seg_flops / 1e9:.4f} |",
+        f"| occupancy network ms per view | {occ_ms:.1f} |",
+        f"| segmenter ms per view | {seg_ms:.1f} |",
+        f"| DMTet distillation step ms (2 DMTets × 4 views, grid 24) | {distill_ms:.0f} |",
+    ]
+    verdict = "PASS" if occ_flops < seg_flops else "FAIL"
+    lines += ["", f"occupancy {occ_flops / 1e9:.4f} vs segmenter {seg_flops / 1e9:.4f} GFLOPs per view (target: fewer) → {verdict}"]
+    publish("\n".join(lines), "ea3d")
+    return 0 if verdict == "PASS" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
