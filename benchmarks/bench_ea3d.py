@@ -17,11 +17,11 @@ import sys
 
 import numpy as np
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
-from results_file import median_seconds, publish
+from results_file import publish
+from semstruct.analysis.ea3d_eval import mask_cost
 from semstruct.models.dmtet import DMTetConfig
-from semstruct.models.ea3d import OccupancyNetwork, max_along_ray, render_occupancy_masks
+from semstruct.models.ea3d import OccupancyNetwork
 from semstruct.models.ea3d_distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
 from semstruct.models.part_segmenter import PartSegmenter
 from semstruct.render.object_views import orbit_pose
@@ -30,28 +30,13 @@ from semstruct.render.raycast import default_intrinsics
 SIZE, SAMPLES = 64, 24
 
 
-
-def _flops(fn) -> int:
-    with FlopCounterMode(display=False) as counter:
-        fn()
-    return counter.get_total_flops()
-
-
 def main() -> int:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     K = default_intrinsics(SIZE, SIZE)
-    pose = orbit_pose(30.0, 20.0)[None]
-    nets = [OccupancyNetwork().eval(), OccupancyNetwork().eval()]
-    segmenter = PartSegmenter().eval()
-    image = torch.zeros(1, 3, SIZE, SIZE)
-    prompt = segmenter.encode_prompts((SIZE, SIZE), boxes=torch.tensor([[8.0, 8.0, 40.0, 40.0]]))
-    points = torch.rand(SIZE * SIZE, SAMPLES, 3) * 2 - 1
-    with torch.no_grad():
-        occ_flops = _flops(lambda: max_along_ray(nets[0], points))
-        seg_flops = _flops(lambda: segmenter(image, prompt))
-        occ_ms = 1e3 * median_seconds(lambda: render_occupancy_masks(nets[:1], pose, K, SIZE, SIZE, n_samples=SAMPLES))
-        seg_ms = 1e3 * median_seconds(lambda: segmenter(image, prompt))
+    cost = mask_cost(OccupancyNetwork(), PartSegmenter(), SIZE, SAMPLES, repeats=5)
+    occ_flops, seg_flops = (cost.loc[row, "GFLOPs per view"] * 1e9 for row in ("occupancy network", "segmenter"))
+    occ_ms, seg_ms = cost["ms per view"]
 
     box = lambda x: (x.abs() < 0.4).all(dim=-1).float()  # noqa: E731
     dmtets = [init_dmtet(box, DMTetConfig(grid_resolution=24, seed=k), "mask", iterations=50)[0] for k in range(2)]

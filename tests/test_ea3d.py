@@ -12,12 +12,12 @@ from semstruct.models.ea3d import (
     max_along_ray,
     nerf_occupancy,
     object_mask,
-    ray_samples,
     render_nerf_views,
     render_occupancy_masks,
     rest_mask,
     visible_part_labels,
 )
+from semstruct.models.object_field import ray_samples
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 

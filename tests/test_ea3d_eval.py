@@ -3,7 +3,9 @@ import pytest
 import torch
 import trimesh
 
-from semstruct.analysis.ea3d_eval import cross_view_consistency, mask_iou, part_occupancy, up_clip, winding_numbers
+from semstruct.analysis.ea3d_eval import cross_view_consistency, mask_cost, mask_iou, part_occupancy, segmenter_iou, up_clip, winding_numbers
+from semstruct.models.ea3d import OccupancyConfig, OccupancyNetwork
+from semstruct.models.part_segmenter import PartSegmenter, segment
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import cast_pixels, default_intrinsics
 from semstruct.synth.objects import ProceduralObject, make_object
@@ -78,3 +80,35 @@ def test_cross_view_consistency_is_one_for_true_part_masks_and_lower_for_noisy_o
     assert cross_view_consistency(noisy, obj, poses, K, samples=2000) < exact - 0.1
     with pytest.raises(ValueError, match="poses"):
         cross_view_consistency(masks, obj, poses[:2], K)
+
+
+def test_mask_cost_counts_the_networks_matrix_products_per_sample():
+    config = OccupancyConfig(levels=4, features=2, hidden_dim=16)
+    net = OccupancyNetwork(config)
+    size, samples = 8, 5
+    cost = mask_cost(net, PartSegmenter(), size, samples, repeats=1)
+    # Linear(L·F → H) and Linear(H → 1): 2 FLOPs per multiply-add; the hash lookups are gathers.
+    per_point = 2 * (config.levels * config.features * config.hidden_dim + config.hidden_dim)
+    assert cost.loc["occupancy network", "GFLOPs per query"] * 1e9 == pytest.approx(per_point)
+    assert cost.loc["occupancy network", "GFLOPs per view"] * 1e9 == pytest.approx(per_point * size * size * samples)
+    assert cost.loc["segmenter", "GFLOPs per view"] > cost.loc["occupancy network", "GFLOPs per view"]
+    assert cost.loc["occupancy network", "parameters"] == sum(p.numel() for p in net.parameters())
+    assert (cost["ms per view"] > 0).all()
+
+
+def test_segmenter_iou_averages_the_iou_of_every_prompted_part():
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 255, (2, 16, 16, 3), dtype=np.uint8)
+    parts = np.full((2, 16, 16), -1, np.int16)
+    parts[:, 4:12, 4:12] = 0
+    parts[0, 5:8, 5:9] = 1
+    parts[1, 9:12, 9:12] = 1
+    parts[1, 0, 0] = 2  # one pixel: too small to prompt
+    nouns = [("leaf", "mug"), ("leaf", "mug", "bird")]
+    seg = PartSegmenter()
+    expected = [mask_iou(segment(seg, images[0:1], boxes=[[5, 5, 8, 7]])[0], parts[0] == 1),
+                mask_iou(segment(seg, images[1:2], boxes=[[9, 9, 11, 11]])[0], parts[1] == 1)]
+    assert segmenter_iou(seg, images, parts, nouns, "box") == pytest.approx(np.mean(expected))
+    assert np.isnan(segmenter_iou(seg, images, np.full_like(parts, -1), nouns, "point"))
+    with pytest.raises(ValueError, match="kind must be"):
+        segmenter_iou(seg, images, parts, nouns, "scribble")

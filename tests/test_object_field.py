@@ -11,6 +11,7 @@ from semstruct.models.object_field import (
     export_mesh,
     extract_object_mesh,
     ray_box,
+    ray_samples,
     render_rays,
     render_views,
     view_rays,
@@ -64,6 +65,11 @@ def test_constant_density_opacity_matches_closed_form_transmittance():
     # Jittered samples change where the field is evaluated, not the quadrature of a constant field.
     jittered = render_rays(ConstantField(sigma), origins, dirs, near, far, 8, perturb=True, generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(jittered.opacity, out.opacity)
+    # The returned t are the samples' ray parameters: bin centres, or one draw inside each bin.
+    bins = near[:, None] + (far - near)[:, None] / 8 * torch.arange(9)
+    torch.testing.assert_close(out.t, (bins[:, :-1] + bins[:, 1:]) / 2)
+    assert bool(((jittered.t >= bins[:, :-1]) & (jittered.t <= bins[:, 1:])).all())
+    torch.testing.assert_close(jittered.t, ray_samples(origins, dirs, near, far, 8, perturb=True, generator=torch.Generator().manual_seed(0)).t)
 
 
 def test_weights_follow_exponential_transmittance_and_depth():

@@ -12,18 +12,39 @@
   mask IoU, and :func:`cross_view_consistency`, the Fig. 5.5 question made a number: of the
   object's surface points seen in at least two views, the share whose label (in the part /
   not in the part) is the same in every view that sees it.
+* :func:`segmenter_iou` scores the promptable segmenter on held-out part renders per prompt
+  kind, and :func:`mask_cost` measures §5.4.3's cost comparison (FLOPs counted by
+  ``torch.utils.flop_counter``, wall time, parameters) of a view's mask from an occupancy
+  network against one segmenter pass.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
+import pandas as pd
 import torch
 import trimesh
+from torch.utils.flop_counter import FlopCounterMode
 
-from semstruct.render.raycast import cast_pixels
+from semstruct.models.ea3d import max_along_ray, render_occupancy_masks
+from semstruct.models.object_field import ray_box, ray_samples, view_rays
+from semstruct.models.part_segmenter import segment
+from semstruct.render.object_views import orbit_pose
+from semstruct.render.raycast import cast_pixels, default_intrinsics
 from semstruct.synth.objects import ProceduralObject
 
-__all__ = ["cross_view_consistency", "mask_iou", "part_occupancy", "up_clip", "winding_numbers"]
+__all__ = [
+    "count_flops",
+    "cross_view_consistency",
+    "mask_cost",
+    "mask_iou",
+    "part_occupancy",
+    "segmenter_iou",
+    "up_clip",
+    "winding_numbers",
+]
 
 
 def mask_iou(pred, true) -> float:
@@ -129,3 +150,86 @@ def cross_view_consistency(masks, obj: ProceduralObject, poses, K, *, samples: i
     return float(agree[multi].mean())
 
 
+
+
+def segmenter_iou(segmenter, images, parts, nouns, kind: str, *, grounder=None, min_pixels: int = 4) -> float:
+    """Mean mask IoU of ``segmenter`` on held-out views, one prompt per visible non-support part.
+
+    ``images`` (N, H, W, 3) uint8, ``parts`` (N, H, W) true part ids (0 the support, −1
+    background), ``nouns[i]`` the part names of view ``i``. ``kind``: ``"point"`` clicks the
+    part's pixel nearest its centroid, ``"box"`` gives its tight box, ``"text"`` its noun
+    through ``grounder``. Parts with fewer than ``min_pixels`` visible pixels are skipped.
+    """
+    if kind not in ("point", "box", "text"):
+        raise ValueError(f"kind must be 'point', 'box' or 'text', got {kind!r}")
+    ious = []
+    for i, names in enumerate(nouns):
+        for k in range(1, len(names)):
+            truth = parts[i] == k
+            if truth.sum() < min_pixels:
+                continue
+            ys, xs = np.nonzero(truth)
+            if kind == "point":
+                j = np.argmin((xs - xs.mean()) ** 2 + (ys - ys.mean()) ** 2)
+                prompt = {"points": [[xs[j], ys[j]]]}
+            elif kind == "box":
+                prompt = {"boxes": [[xs.min(), ys.min(), xs.max(), ys.max()]]}
+            else:
+                prompt = {"text": names[k], "grounder": grounder}
+            ious.append(mask_iou(segment(segmenter, images[i : i + 1], **prompt)[0], truth))
+    return float(np.mean(ious)) if ious else float("nan")
+
+
+def count_flops(fn) -> int:
+    """Floating-point operations of ``fn()`` as ``torch.utils.flop_counter`` counts them (matrix products and convolutions; gathers are free)."""
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return int(counter.get_total_flops())
+
+
+def _median_ms(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - tic)
+    return 1e3 * float(np.median(times))
+
+
+@torch.no_grad()
+def mask_cost(network, segmenter, size: int, n_samples: int, *, repeats: int = 3) -> pd.DataFrame:
+    """§5.4.3's cost of one ``size``×``size`` view's mask: an occupancy network (max over ``n_samples`` per ray) against one segmenter pass.
+
+    Rows ``"occupancy network"`` and ``"segmenter"``; columns ``GFLOPs per query`` (one
+    point for the network, one view for the segmenter: the chapter's 0.0012 vs 14),
+    ``GFLOPs per view``, ``ms per view`` (median of ``repeats`` after a warm-up) and
+    ``parameters``. The hash-grid lookups of the network are gathers, which the counter
+    does not count.
+    """
+    K = default_intrinsics(size, size)
+    pose = orbit_pose(30.0, 20.0)[None]
+    origins, dirs = view_rays(pose, K, size, size)
+    origins, dirs = origins.reshape(-1, 3), dirs.reshape(-1, 3)
+    near, far = ray_box(origins, dirs)
+    points = ray_samples(origins, dirs, near, far, n_samples).points
+    image = torch.full((1, 3, size, size), 0.5)
+    prompt = segmenter.encode_prompts((size, size), boxes=torch.tensor([[size / 8, size / 8, size / 2, size / 2]]))
+    network.eval()
+    segmenter.eval()
+    seg_flops = count_flops(lambda: segmenter(image, prompt))
+    rows = {
+        "occupancy network": {
+            "GFLOPs per query": count_flops(lambda: network(torch.zeros(1, 3))) / 1e9,
+            "GFLOPs per view": count_flops(lambda: max_along_ray(network, points)) / 1e9,
+            "ms per view": _median_ms(lambda: render_occupancy_masks([network], pose, K, size, size, n_samples=n_samples), repeats),
+            "parameters": sum(p.numel() for p in network.parameters()),
+        },
+        "segmenter": {
+            "GFLOPs per query": seg_flops / 1e9,
+            "GFLOPs per view": seg_flops / 1e9,
+            "ms per view": _median_ms(lambda: segmenter(image, prompt), repeats),
+            "parameters": sum(p.numel() for p in segmenter.parameters()),
+        },
+    }
+    return pd.DataFrame.from_dict(rows, orient="index")

@@ -55,6 +55,7 @@ __all__ = [
     "edit_region",
     "edit_scores",
     "eval_ring",
+    "grid_points",
     "localize",
     "mask_threshold",
     "prepare_scene",
@@ -64,7 +65,6 @@ __all__ = [
     "sds_part_edit",
     "segment_items",
     "to_uint8",
-    "true_grid_labels",
 ]
 
 PROMPT_KINDS = ("text", "point", "box")
@@ -105,6 +105,8 @@ class Scene:
     """The initial NeRF seen from the ring."""
     nerf_psnr: float
     fit_seconds: float
+    grid_labels: np.ndarray
+    """(G³,) part index of each point of the 3D IoU grid (:func:`grid_points`; −1 outside), the truth of the 3D mask IoU."""
 
     @property
     def obj(self) -> ProceduralObject:
@@ -134,7 +136,8 @@ def prepare_scene(
     images, parts = render_composite_views(composite.obj, ring, K, size, size)
     nerf = render_nerf_views(field, ring, K, size, size, depth_threshold=depth_threshold, depth_eps=depth_eps)
     field.eval()
-    return Scene(spec, composite, K, size, field, history, ring, images, parts, nerf, view_psnr(nerf.images, images), seconds)
+    labels = part_occupancy(composite.obj, grid_points())
+    return Scene(spec, composite, K, size, field, history, ring, images, parts, nerf, view_psnr(nerf.images, images), seconds, labels)
 
 
 # --------------------------------------------------------------------------- §5.3.1 localisation
@@ -183,19 +186,10 @@ def segment_items(scene: Scene, images: np.ndarray, poses, segmenter, grounder, 
     return np.stack(out)
 
 
-def _grid_points(n: int = _GRID) -> np.ndarray:
+def grid_points(n: int = _GRID) -> np.ndarray:
+    """(n³, 3) cell centres of an ``n``-per-axis grid over the object cube [−1, 1]³, where 3D masks are compared."""
     axis = (np.arange(n) + 0.5) / n * 2.0 - 1.0
     return np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-
-
-_TRUE_LABELS: dict[int, np.ndarray] = {}
-
-
-def true_grid_labels(obj: ProceduralObject) -> np.ndarray:
-    """Part index of every point of the IoU grid (:func:`~semstruct.analysis.ea3d_eval.part_occupancy`), cached per object."""
-    if id(obj) not in _TRUE_LABELS:
-        _TRUE_LABELS[id(obj)] = part_occupancy(obj, _grid_points())
-    return _TRUE_LABELS[id(obj)]
 
 
 def localize(
@@ -213,8 +207,7 @@ def localize(
     seconds = time.perf_counter() - tic
     ring_raw = segment_items(scene, scene.eval_nerf.images, scene.eval_poses, segmenter, grounder, prompt, resolution)
     labels = visible_part_labels(nets, scene.eval_poses, scene.K, scene.size, scene.size)
-    truth = true_grid_labels(scene.obj)
-    grid = torch.as_tensor(_grid_points(), dtype=torch.float32)
+    grid = torch.as_tensor(grid_points(), dtype=torch.float32)
     rows = []
     for k, noun in enumerate(scene.composite.items):
         true_2d = scene.eval_parts == k + 1
@@ -226,7 +219,7 @@ def localize(
             "iou_occupancy": mask_iou(labels == k, true_2d),
             "consistency_raw": cross_view_consistency(ring_raw[k], scene.obj, scene.eval_poses, scene.K),
             "consistency_occupancy": cross_view_consistency(labels == k, scene.obj, scene.eval_poses, scene.K),
-            "iou_3d": mask_iou(occupied, truth == k + 1),
+            "iou_3d": mask_iou(occupied, scene.grid_labels == k + 1),
             "seconds": seconds,
         })
     return Localization(prompt, resolution, poses, nerf, masks, nets, history, seconds, pd.DataFrame(rows), ring_raw, labels)

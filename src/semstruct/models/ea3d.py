@@ -48,7 +48,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from semstruct.models.hash_grid import HashGrid
-from semstruct.models.object_field import ray_box, render_rays, view_rays
+from semstruct.models.object_field import RaySamples, ray_box, ray_samples, render_rays, view_rays
 
 __all__ = [
     "MaskViews",
@@ -61,7 +61,6 @@ __all__ = [
     "max_along_ray",
     "nerf_occupancy",
     "object_mask",
-    "ray_samples",
     "render_nerf_views",
     "render_occupancy_masks",
     "rest_mask",
@@ -153,27 +152,6 @@ class OccupancyNetwork(nn.Module):
         return torch.sigmoid(self.mlp(self.grid(x)).squeeze(-1))
 
 
-class RaySamples(NamedTuple):
-    """Samples of :func:`ray_samples` for ``R`` rays of ``N`` samples."""
-
-    t: torch.Tensor
-    """(R, N) ray parameters."""
-    points: torch.Tensor
-    """(R, N, 3) sample positions."""
-    delta: torch.Tensor
-    """(R, 1) world-space spacing ``Δ`` of the samples (one bin width)."""
-
-
-def ray_samples(origins, dirs, near, far, n_samples: int, *, generator: torch.Generator | None = None, perturb: bool = False) -> RaySamples:
-    """``n_samples`` per ray ``o + t d`` in equal bins of ``[near, far]`` (bin centres, or jittered with ``perturb``), as :func:`~semstruct.models.object_field.render_rays` samples."""
-    r = origins.shape[0]
-    width = (far - near).clamp_min(0.0) / n_samples
-    offset = torch.rand((r, n_samples), generator=generator) if perturb else torch.full((r, n_samples), 0.5)
-    t = near[:, None] + width[:, None] * (torch.arange(n_samples, dtype=origins.dtype) + offset)
-    points = origins[:, None, :] + t[..., None] * dirs[:, None, :]
-    return RaySamples(t, points, (width * dirs.norm(dim=-1))[:, None])
-
-
 def max_along_ray(network: nn.Module, points: torch.Tensor) -> torch.Tensor:
     """Eqs. (5.1)–(5.2): ``B(r) = max_{t ∈ [t_near, t_far]} O(r(t))`` over the samples ``points`` ``(R, N, 3)`` → ``(R,)``.
 
@@ -211,9 +189,8 @@ def render_nerf_views(
     rgb, depth = [], []
     for s in range(0, origins.shape[0], chunk):
         out = render_rays(field, origins[s : s + chunk], dirs[s : s + chunk], near[s : s + chunk], far[s : s + chunk], n_samples)
-        samples = ray_samples(origins[s : s + chunk], dirs[s : s + chunk], near[s : s + chunk], far[s : s + chunk], n_samples)
         rgb.append(out.rgb)
-        depth.append(expected_depth(out.weights, samples.t, depth_eps))
+        depth.append(expected_depth(out.weights, out.t, depth_eps))
     images = (torch.cat(rgb).clamp(0, 1) * 255).round().to(torch.uint8).reshape(n, height, width, 3).numpy()
     h = torch.cat(depth).reshape(n, height, width).numpy().astype(np.float32)
     return NerfViews(images, h, object_mask(h, depth_threshold))

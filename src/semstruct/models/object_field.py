@@ -45,9 +45,11 @@ __all__ = [
     "ObjectField",
     "ObjectFieldConfig",
     "RayRender",
+    "RaySamples",
     "export_mesh",
     "extract_object_mesh",
     "ray_box",
+    "ray_samples",
     "render_rays",
     "render_views",
     "view_rays",
@@ -188,6 +190,40 @@ class RayRender(NamedTuple):
     """(R,) ``Σ w_i t_i``, in units of the ray parameter (z-depth for camera-frame z = 1 directions); 0 for empty rays."""
     weights: torch.Tensor
     """(R, N) ``w_i = T_i α_i``."""
+    t: torch.Tensor
+    """(R, N) ray parameters ``t_i`` of the samples."""
+
+
+class RaySamples(NamedTuple):
+    """Samples of :func:`ray_samples` for ``R`` rays of ``N`` samples."""
+
+    t: torch.Tensor
+    """(R, N) ray parameters."""
+    points: torch.Tensor
+    """(R, N, 3) sample positions ``o + t d``."""
+    delta: torch.Tensor
+    """(R, 1) world-space spacing ``δ = Δt · ‖d‖`` of the samples (one bin width)."""
+
+
+def ray_samples(origins, dirs, near, far, n_samples: int, *, generator: torch.Generator | None = None, perturb: bool = False) -> RaySamples:
+    """``n_samples`` per ray ``o + t d`` (origins, dirs ``(R, 3)``), one per equal bin of ``[near, far]`` (scalars or ``(R,)``).
+
+    Each sample sits at its bin's centre, or uniformly at random in its bin with ``perturb``
+    (stratified sampling, drawn from ``generator``); ``far ≤ near`` gives an empty ray.
+    """
+    if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < 1:
+        raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
+    r, n = origins.shape[0], int(n_samples)
+    near = torch.as_tensor(near, dtype=origins.dtype, device=origins.device).expand(r)
+    far = torch.maximum(torch.as_tensor(far, dtype=origins.dtype, device=origins.device).expand(r), near)
+    if perturb:
+        offset = torch.rand((r, n), generator=generator, dtype=origins.dtype).to(origins.device)
+    else:
+        offset = torch.full((r, n), 0.5, dtype=origins.dtype, device=origins.device)
+    width = (far - near) / n  # (R,)
+    t = near[:, None] + width[:, None] * (torch.arange(n, dtype=origins.dtype, device=origins.device) + offset)  # (R, N)
+    points = origins[:, None, :] + t[..., None] * dirs[:, None, :]
+    return RaySamples(t, points, (width * dirs.norm(dim=-1))[:, None])
 
 
 def _background(background, like: torch.Tensor) -> torch.Tensor:
@@ -229,8 +265,7 @@ def render_rays(
     background : float, (3,) or (R, 3)
         Colour behind the field (1 = white, as the object views), or one per ray.
     generator, perturb
-        With ``perturb``, each sample sits uniformly at random in its bin (stratified
-        sampling, drawn from ``generator``); otherwise at the bin centre.
+        Bin-centre or stratified samples, as :func:`ray_samples`.
 
     Returns
     -------
@@ -238,26 +273,16 @@ def render_rays(
     """
     if origins.ndim != 2 or origins.shape[-1] != 3 or dirs.shape != origins.shape:
         raise ValueError(f"origins and dirs must both have shape (R, 3), got {tuple(origins.shape)} and {tuple(dirs.shape)}")
-    if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < 1:
-        raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
-    r, n = origins.shape[0], int(n_samples)
-    near = torch.as_tensor(near, dtype=origins.dtype, device=origins.device).expand(r)
-    far = torch.maximum(torch.as_tensor(far, dtype=origins.dtype, device=origins.device).expand(r), near)
-    if perturb:
-        offset = torch.rand((r, n), generator=generator, dtype=origins.dtype).to(origins.device)
-    else:
-        offset = torch.full((r, n), 0.5, dtype=origins.dtype, device=origins.device)
-    width = (far - near) / n  # (R,)
-    t = near[:, None] + width[:, None] * (torch.arange(n, dtype=origins.dtype, device=origins.device) + offset)  # (R, N)
-    points = origins[:, None, :] + t[..., None] * dirs[:, None, :]
-    sigma, rgb = field(points.reshape(-1, 3))
-    optical = sigma.reshape(r, n) * (width * dirs.norm(dim=-1))[:, None]  # σ_i δ_i
+    samples = ray_samples(origins, dirs, near, far, n_samples, generator=generator, perturb=perturb)
+    r, n = samples.t.shape
+    sigma, rgb = field(samples.points.reshape(-1, 3))
+    optical = sigma.reshape(r, n) * samples.delta  # σ_i δ_i
     # T_i = exp(−Σ_{j<i} σ_j δ_j): an exclusive cumulative sum is stabler than a product of (1 − α).
     transmittance = torch.exp(-F.pad(torch.cumsum(optical, dim=1)[:, :-1], (1, 0)))
     weights = transmittance * (1.0 - torch.exp(-optical))
     opacity = weights.sum(dim=1)
     color = (weights[..., None] * rgb.reshape(r, n, 3)).sum(dim=1) + (1.0 - opacity)[:, None] * _background(background, origins)
-    return RayRender(color, opacity, (weights * t).sum(dim=1), weights)
+    return RayRender(color, opacity, (weights * samples.t).sum(dim=1), weights, samples.t)
 
 
 def view_rays(poses, K, width: int, height: int) -> tuple[torch.Tensor, torch.Tensor]:

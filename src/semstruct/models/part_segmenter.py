@@ -40,6 +40,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -57,6 +58,8 @@ __all__ = [
     "SegmenterSettings",
     "train_part_segmenter",
     "segment",
+    "SegmentPrompts",
+    "prepare_prompts",
     "ground_boxes",
     "relevance_boxes",
     "project_point_prompt",
@@ -647,6 +650,49 @@ def _ground(grounder: TextGrounder, x: torch.Tensor, text: str) -> np.ndarray:
     return np.concatenate([relevance_boxes(grounder(xb, ib)) for xb, ib in zip(x.split(64), ids.split(64))])
 
 
+class SegmentPrompts(NamedTuple):
+    """One validated prompt per view, as :func:`prepare_prompts` gives it to a segmenter."""
+
+    kind: str
+    """``"points"`` or ``"boxes"`` (text prompts arrive as the grounder's boxes)."""
+    coords: np.ndarray
+    """(N, 2) ``(x, y)`` or (N, 4) ``(x0, y0, x1, y1)`` in the pixels of the working size."""
+    valid: np.ndarray
+    """(N,) bool: the views whose prompt is usable; the others get all-False masks."""
+    size: tuple[int, int]
+    """``(h, w)`` the images are segmented at (their own size, or ``resolution × resolution``)."""
+
+
+def prepare_prompts(images: np.ndarray, *, points=None, boxes=None, text: str | None = None, grounder: TextGrounder | None = None,
+                    resolution: int | None = None) -> SegmentPrompts:
+    """The prompt rules shared by every segmenter behind :func:`segment` (here and in :mod:`~semstruct.models.sam_adapter`).
+
+    ``images`` (N, H, W, 3) uint8 (checked by the caller). Exactly one of ``points`` (N, 2),
+    ``boxes`` (N, 4) or ``text`` (turned into boxes by ``grounder``, which is then required).
+    A point is usable when it is finite and on the image; a box is clipped to the image and
+    usable when it is finite and not empty. Coordinates come back in the pixels of the
+    working size (``resolution × resolution`` when given).
+    """
+    n, h, w = images.shape[:3]
+    if sum(p is not None for p in (points, boxes, text)) != 1:
+        raise ValueError("segment needs exactly one prompt kind: points, boxes or text")
+    if text is not None:
+        if grounder is None:
+            raise ValueError("a text prompt needs a grounder (TextGrounder) to turn it into boxes")
+        boxes = ground_boxes(grounder, images, text, resolution=resolution)
+    size = _working_size(images, resolution)
+    if points is not None:
+        points = np.asarray(points, dtype=np.float64)
+        if points.shape != (n, 2):
+            raise ValueError(f"points must have shape ({n}, 2), got {points.shape}")
+        return SegmentPrompts("points", _to_working(points, (h, w), size), _valid_points(points, (h, w)), size)
+    boxes = np.asarray(boxes, dtype=np.float64)
+    if boxes.shape != (n, 4):
+        raise ValueError(f"boxes must have shape ({n}, 4), got {boxes.shape}")
+    clipped, valid = _valid_boxes(boxes, (h, w))
+    return SegmentPrompts("boxes", _to_working(clipped, (h, w), size), valid, size)
+
+
 @torch.no_grad()
 def segment(
     segmenter: PartSegmenter,
@@ -681,40 +727,20 @@ def segment(
 
     Exactly one of ``points``, ``boxes``, ``text``. A view whose point is off the image or
     not finite, whose box is empty, not finite or outside the image, or where the grounder
-    finds nothing, gets an all-False mask.
+    finds nothing, gets an all-False mask (:func:`prepare_prompts`).
     """
     images = _check_images(images)
     n, h, w = images.shape[:3]
-    if sum(p is not None for p in (points, boxes, text)) != 1:
-        raise ValueError("segment needs exactly one prompt kind: points, boxes or text")
-    if text is not None and grounder is None:
-        raise ValueError("a text prompt needs a grounder (TextGrounder) to turn it into boxes")
-    size = _working_size(images, resolution)
-    x = _resize_images(_unit_images(images), size)
-    if points is not None:
-        points = np.asarray(points, dtype=np.float64)
-        if points.shape != (n, 2):
-            raise ValueError(f"points must have shape ({n}, 2), got {points.shape}")
-        valid = _valid_points(points, (h, w))
-        prompt = _to_working(points, (h, w), size)
-    else:
-        if text is not None:
-            prompt, valid = _valid_boxes(_ground(grounder, x, text), size)
-        else:
-            boxes = np.asarray(boxes, dtype=np.float64)
-            if boxes.shape != (n, 4):
-                raise ValueError(f"boxes must have shape ({n}, 4), got {boxes.shape}")
-            prompt, valid = _valid_boxes(boxes, (h, w))
-            prompt = _to_working(prompt, (h, w), size)
+    prompts = prepare_prompts(images, points=points, boxes=boxes, text=text, grounder=grounder, resolution=resolution)
+    x = _resize_images(_unit_images(images), prompts.size)
     masks = np.zeros((n, h, w), dtype=bool)
-    idx = np.flatnonzero(valid)
+    idx = np.flatnonzero(prompts.valid)
     segmenter.eval()
     for start in range(0, len(idx), 64):
         chunk = idx[start : start + 64]
-        p = torch.from_numpy(prompt[chunk]).float()
-        channels = segmenter.encode_prompts(size, points=p) if points is not None else segmenter.encode_prompts(size, boxes=p)
+        channels = segmenter.encode_prompts(prompts.size, **{prompts.kind: torch.from_numpy(prompts.coords[chunk]).float()})
         logits = segmenter(x[chunk], channels)[:, None]
-        if size != (h, w):
+        if prompts.size != (h, w):
             logits = F.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
         masks[chunk] = (logits[:, 0] > 0).numpy()
     return masks

@@ -37,15 +37,7 @@ import torch
 import torch.nn.functional as F
 from PIL import Image
 
-from semstruct.models.part_segmenter import (
-    TextGrounder,
-    _check_images,
-    _to_working,
-    _valid_boxes,
-    _valid_points,
-    _working_size,
-    ground_boxes,
-)
+from semstruct.models.part_segmenter import TextGrounder, _check_images, prepare_prompts
 
 __all__ = ["SAM_MODEL_TYPES", "import_segment_anything", "load_sam", "SamSegmenter", "preprocess_shape"]
 
@@ -142,28 +134,12 @@ class SamSegmenter:
         """
         images = _check_images(images)
         n, h, w = images.shape[:3]
-        if sum(p is not None for p in (points, boxes, text)) != 1:
-            raise ValueError("segment needs exactly one prompt kind: points, boxes or text")
-        size = _working_size(images, resolution)
-        if text is not None:
-            if self.grounder is None:
-                raise ValueError("a text prompt needs a grounder (TextGrounder) to turn it into boxes")
-            boxes = ground_boxes(self.grounder, images, text, resolution=resolution)
-        if points is not None:
-            prompts = np.asarray(points, dtype=np.float64)
-            if prompts.shape != (n, 2):
-                raise ValueError(f"points must have shape ({n}, 2), got {prompts.shape}")
-            valid = _valid_points(prompts, (h, w))
-        else:
-            prompts = np.asarray(boxes, dtype=np.float64)
-            if prompts.shape != (n, 4):
-                raise ValueError(f"boxes must have shape ({n}, 4), got {prompts.shape}")
-            prompts, valid = _valid_boxes(prompts, (h, w))
-        prompts = _to_working(prompts, (h, w), size)
+        prompts = prepare_prompts(images, points=points, boxes=boxes, text=text, grounder=self.grounder, resolution=resolution)
+        size = prompts.size
         masks = np.zeros((n, h, w), dtype=bool)
-        for i in np.flatnonzero(valid):
+        for i in np.flatnonzero(prompts.valid):
             image = images[i] if size == (h, w) else np.asarray(Image.fromarray(images[i]).resize(size[::-1], Image.BILINEAR))
-            logits = self._logits(image, prompts[i], point=points is not None)
+            logits = self._logits(image, prompts.coords[i], point=prompts.kind == "points")
             if size != (h, w):
                 logits = F.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
             masks[i] = (logits[0, 0] > self.sam.mask_threshold).numpy()
