@@ -321,6 +321,7 @@ ch4_orientdream:
   lr: 0.001
   finetune_lr: 0.0003
   p_uncond: 0.1
+  prediction: v_prediction
   guidance_scale: 3.0
   ddim_steps: 20
   ddim_eta: 1.0

@@ -32,6 +32,7 @@ def test_every_variant_is_saved_and_loads(out):
     for name in ("base", *ENCODINGS):
         model = load_diffusion_model(out / "models" / f"{name}.pt")
         assert model.name == name and model.uses_camera == (name == "camera_matrix")
+        assert model.schedule.prediction == "v_prediction"  # the notebook's default parameterisation, kept in the file
 
 
 def test_tables_cover_every_method(out):

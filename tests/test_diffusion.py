@@ -135,6 +135,25 @@ def test_ddim_eta_adds_the_ddim_sigma():
     assert abs(z.mean()) < 0.05 and z.std() == pytest.approx(1.0, abs=0.05)
 
 
+def test_v_prediction_target_and_noise_estimate_invert_each_other():
+    gen = torch.Generator().manual_seed(0)
+    x0, noise = torch.randn(3, 3, 4, 4, generator=gen), torch.randn(3, 3, 4, 4, generator=gen)
+    t = torch.tensor([0, 400, 999])
+    ab = torch.as_tensor(_alphas_cumprod_np()[[0, 400, 999]], dtype=torch.float32)[:, None, None, None]
+    v_sched, eps_sched = NoiseSchedule(prediction="v_prediction"), NoiseSchedule()
+    v = v_sched.target(x0, noise, t)
+    torch.testing.assert_close(v, ab.sqrt() * noise - (1 - ab).sqrt() * x0)  # v = √ᾱ ε − √(1 − ᾱ) x0
+    x_t = v_sched.q_sample(x0, t, noise)
+    torch.testing.assert_close(v_sched.eps_from_output(v, x_t, t), noise, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(v_sched.predict_x0(x_t, v_sched.eps_from_output(v, x_t, t), t), x0, atol=1e-4, rtol=1e-4)
+    assert eps_sched.target(x0, noise, t) is noise and eps_sched.eps_from_output(v, x_t, t) is v
+    # guidance converts each prediction before mixing them
+    cond, uncond = Condition(torch.ones(3, 2, 8)), Condition(torch.zeros(3, 2, 8))
+    model = lambda x, t, context, mask, camera: context.mean() * torch.ones_like(x)  # noqa: E731
+    expected = v_sched.eps_from_output(torch.ones_like(x_t), x_t, t) * 2.0 - v_sched.eps_from_output(torch.zeros_like(x_t), x_t, t)
+    torch.testing.assert_close(guided_eps(model, x_t, t, cond, uncond, 2.0, v_sched), expected)
+
+
 def test_ddim_timesteps():
     assert ddim_timesteps(1) == [999]
     assert ddim_timesteps(5) == [999, 749, 500, 250, 0]
@@ -268,6 +287,25 @@ def test_overfit_one_image_then_sample_it():
     assert float((deterministic - x).abs().mean()) < baseline
 
 
+def test_v_prediction_model_overfits_one_image_and_needs_its_own_schedule_to_sample_it():
+    yy, xx = np.mgrid[:16, :16]
+    img = np.full((1, 16, 16, 3), 128, np.uint8)
+    img[0, (yy - 8) ** 2 + (xx - 7) ** 2 < 25] = (220, 40, 40)
+    x = images_to_tensor(img)
+    torch.manual_seed(0)
+    text = _text(max_length=4)
+    unet = ConditionalUNet(UNetConfig(channels=(16, 32, 32), attention_levels=(2,), context_dim=8, heads=2, groups=4))
+    settings = DiffusionTrainSettings(steps=300, batch_size=8, lr=2e-3, p_uncond=0.0, train_text_encoder=False, prediction="v_prediction", seed=0)
+    train_diffusion(unet, text, x, ["a red ball"], settings, progress=False)
+    cond = make_condition(text, ["a red ball"] * 4)
+    baseline = float((x - x.mean(dim=(2, 3), keepdim=True)).abs().mean())
+    errors = {}
+    for name, schedule in (("v", settings.noise_schedule()), ("read as ε", NoiseSchedule())):
+        sample = ddim_sample(unet, (4, 3, 16, 16), cond, None, 1.0, steps=20, generator=torch.Generator().manual_seed(0), schedule=schedule)
+        errors[name] = float((sample - x).abs().mean())
+    assert errors["v"] < 0.5 * baseline < errors["read as ε"]
+
+
 def test_orientation_fine_tune_trains_the_embedding_and_keeps_a_frozen_text_encoder():
     torch.manual_seed(0)
     text = _text()
@@ -333,6 +371,10 @@ def test_schedule_and_settings_validation_messages():
         sched.predict_x0(x, x, torch.tensor(3.0))
     with pytest.raises(ValueError, match=r"kind must be one of \('scaled_linear', 'linear'\), got 'cosine'"):
         NoiseSchedule(kind="cosine")
+    with pytest.raises(ValueError, match=r"prediction must be one of \('epsilon', 'v_prediction'\), got 'x0'"):
+        NoiseSchedule(prediction="x0")
+    with pytest.raises(ValueError, match=r"DiffusionTrainSettings.prediction must be one of \('epsilon', 'v_prediction'\), got 'sample'"):
+        DiffusionTrainSettings(prediction="sample")
     with pytest.raises(ValueError, match=r"steps must be an integer in \[1, 1000\], got 0"):
         ddim_timesteps(0)
     with pytest.raises(ValueError, match=r"DiffusionTrainSettings.p_uncond must be in \[0, 1\], got 1.5"):

@@ -234,6 +234,9 @@ class Ch4OrientdreamParams(ChapterParams):
     lr: float = Field(0.001, gt=0.0, description="Adam step of the base model")
     finetune_lr: float = Field(0.0003, gt=0.0, description="Adam step of the fine-tunes (a restart at the base rate jolts the model)")
     p_uncond: Probability = Field(0.1, description="caption dropout for classifier-free guidance")
+    prediction: Literal["epsilon", "v_prediction"] = Field(
+        "v_prediction", description="what the UNet outputs: the noise (Eq. 4.5 as written) or v (Stable Diffusion 2.1's parameterisation)"
+    )
     guidance_scale: float = Field(3.0, gt=0.0, description="classifier-free guidance of image sampling (SD: 7.5)")
     ddim_steps: int = Field(20, ge=1)
     ddim_eta: Probability = Field(1.0, description="DDIM eta of image sampling (0 deterministic)")

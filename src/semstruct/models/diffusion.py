@@ -5,8 +5,13 @@
   process ``q_sample``, the ``x_0`` estimate of Eq. (4.7) and the DDIM update of Eq. (4.6)
   from any ``t`` to any ``t_prev < t`` — the jump ``x_T → x_{T−step}`` of decoupled
   back-propagation (§4.3.3). ``t_prev = −1`` means ``ᾱ = 1``, the clean image.
+* What the UNet outputs (the schedule's ``prediction``, diffusers' ``prediction_type``):
+  ``"epsilon"``, the noise ``ε`` itself, or ``"v_prediction"``, the velocity
+  ``v = √ᾱ_t ε − √(1 − ᾱ_t) x_0`` (Salimans & Ho 2022) of Stable Diffusion 2.1, the
+  chapter's base model. Everything downstream works with ``ε̂``
+  (:meth:`NoiseSchedule.eps_from_output`, ``ε̂ = √ᾱ_t v̂ + √(1 − ᾱ_t) x_t``).
 * :func:`guided_eps` (classifier-free guidance) and :func:`ddim_sample`.
-* :func:`train_diffusion`: the DDPM ε-prediction loss, Eq. (4.5), for the base
+* :func:`train_diffusion`: the DDPM loss, Eq. (4.5), for the base
   text-to-image model and the orientation-conditioned fine-tune (context ``c′ = c + p``,
   :class:`~semstruct.models.orientation_encoding.OrientationEmbedding`), with caption
   dropout for guidance.
@@ -40,6 +45,7 @@ __all__ = [
     "Condition",
     "DiffusionTrainSettings",
     "NoiseSchedule",
+    "PREDICTION_TYPES",
     "ddim_sample",
     "ddim_timesteps",
     "guided_eps",
@@ -54,6 +60,9 @@ BETA_SCHEDULES = {"scaled_linear": (0.00085, 0.012), "linear": (1e-4, 0.02)}
 """Beta schedules and their default ``(β_start, β_end)``: Stable Diffusion's (betas linear
 in ``√β``) and DDPM's (linear in ``β``)."""
 
+PREDICTION_TYPES = ("epsilon", "v_prediction")
+"""What a UNet trained under a :class:`NoiseSchedule` outputs (diffusers' ``prediction_type``)."""
+
 
 class NoiseSchedule:
     """Variance schedule of a ``T``-step diffusion and the closed forms built on it.
@@ -67,6 +76,9 @@ class NoiseSchedule:
         Diffusion, diffusers ``scaled_linear``); ``"linear"``: linear in ``β`` (DDPM).
     beta_start, beta_end : float or None
         None takes the kind's defaults from :data:`BETA_SCHEDULES`.
+    prediction : {"epsilon", "v_prediction"}
+        What the UNet outputs (:data:`PREDICTION_TYPES`): the noise, or the velocity
+        ``v = √ᾱ_t ε − √(1 − ᾱ_t) x_0``.
 
     Attributes
     ----------
@@ -75,12 +87,16 @@ class NoiseSchedule:
     """
 
     def __init__(
-        self, timesteps: int = 1000, kind: str = "scaled_linear", beta_start: float | None = None, beta_end: float | None = None
+        self, timesteps: int = 1000, kind: str = "scaled_linear", beta_start: float | None = None, beta_end: float | None = None,
+        prediction: str = "epsilon",
     ) -> None:
         if isinstance(timesteps, bool) or int(timesteps) != timesteps or timesteps < 2:
             raise ValueError(f"timesteps must be an integer >= 2, got {timesteps!r}")
         if kind not in BETA_SCHEDULES:
             raise ValueError(f"kind must be one of {tuple(BETA_SCHEDULES)}, got {kind!r}")
+        if prediction not in PREDICTION_TYPES:
+            raise ValueError(f"prediction must be one of {PREDICTION_TYPES}, got {prediction!r}")
+        self.prediction = prediction
         default_start, default_end = BETA_SCHEDULES[kind]
         b0 = default_start if beta_start is None else float(beta_start)
         b1 = default_end if beta_end is None else float(beta_end)
@@ -96,7 +112,7 @@ class NoiseSchedule:
 
     def __repr__(self) -> str:
         b0, b1 = float(self.betas[0]), float(self.betas[-1])
-        return f"NoiseSchedule(timesteps={self.timesteps}, kind={self.kind!r}, betas={b0:.5g}…{b1:.5g})"
+        return f"NoiseSchedule(timesteps={self.timesteps}, kind={self.kind!r}, betas={b0:.5g}…{b1:.5g}, prediction={self.prediction!r})"
 
     def _steps(self, t, name: str, allow_clean: bool) -> torch.Tensor:
         t = torch.as_tensor(t)
@@ -123,6 +139,20 @@ class NoiseSchedule:
         """Forward process ``x_t = √ᾱ_t · x_0 + √(1 − ᾱ_t) · ε``."""
         ab = self._coefficient(t, x0)
         return ab.sqrt() * x0 + (1 - ab).sqrt() * noise
+
+    def target(self, x0: torch.Tensor, noise: torch.Tensor, t) -> torch.Tensor:
+        """What the UNet is trained to output for ``x_t = q_sample(x0, t, noise)``: ``ε``, or ``v = √ᾱ_t ε − √(1 − ᾱ_t) x_0``."""
+        if self.prediction == "epsilon":
+            return noise
+        ab = self._coefficient(t, x0)
+        return ab.sqrt() * noise - (1 - ab).sqrt() * x0
+
+    def eps_from_output(self, output: torch.Tensor, x_t: torch.Tensor, t) -> torch.Tensor:
+        """The noise estimate ``ε̂`` from the UNet's ``output`` at ``x_t``: the output itself, or ``√ᾱ_t v̂ + √(1 − ᾱ_t) x_t``."""
+        if self.prediction == "epsilon":
+            return output
+        ab = self._coefficient(t, x_t)
+        return ab.sqrt() * output + (1 - ab).sqrt() * x_t
 
     def predict_x0(self, x_t: torch.Tensor, eps: torch.Tensor, t) -> torch.Tensor:
         """The clean-image estimate of Eq. (4.7): ``x̂_0 = (x_t − √(1 − ᾱ_t) · ε̂) / √ᾱ_t`` (no clipping)."""
@@ -214,18 +244,22 @@ def make_condition(
     return Condition(context, mask, camera)
 
 
-def _eps(model: ConditionalUNet, x_t: torch.Tensor, t, cond: Condition) -> torch.Tensor:
-    return model(x_t, t, cond.context, cond.mask, cond.camera)
+def _eps(model: ConditionalUNet, x_t: torch.Tensor, t, cond: Condition, schedule: NoiseSchedule | None) -> torch.Tensor:
+    output = model(x_t, t, cond.context, cond.mask, cond.camera)
+    return output if schedule is None else schedule.eps_from_output(output, x_t, t)
 
 
-def guided_eps(model: ConditionalUNet, x_t: torch.Tensor, t, cond: Condition, uncond: Condition, scale: float) -> torch.Tensor:
+def guided_eps(
+    model: ConditionalUNet, x_t: torch.Tensor, t, cond: Condition, uncond: Condition, scale: float, schedule: NoiseSchedule | None = None
+) -> torch.Tensor:
     """Classifier-free guidance: ``ε̂ = ε_θ(x_t, t, ∅) + s · (ε_θ(x_t, t, c) − ε_θ(x_t, t, ∅))``.
 
     ``s = 1`` is the conditional prediction, ``s = 0`` the unconditional one; Stable
-    Diffusion samples at 7.5 and threestudio's SDS uses 100.
+    Diffusion samples at 7.5 and threestudio's SDS uses 100. ``schedule`` turns the UNet's
+    output into ``ε̂`` (:meth:`NoiseSchedule.eps_from_output`); None takes it as ``ε̂``.
     """
-    eps_c = _eps(model, x_t, t, cond)
-    eps_u = _eps(model, x_t, t, uncond)
+    eps_c = _eps(model, x_t, t, cond, schedule)
+    eps_u = _eps(model, x_t, t, uncond, schedule)
     return eps_u + scale * (eps_c - eps_u)
 
 
@@ -264,9 +298,9 @@ def ddim_sample(
     ts = ddim_timesteps(steps, schedule.timesteps)
     for t, t_prev in zip(ts, [*ts[1:], -1]):
         if uncond is None:
-            eps = _eps(model, x, t, cond)
+            eps = _eps(model, x, t, cond, schedule)
         else:
-            eps = guided_eps(model, x, t, cond, uncond, guidance_scale)
+            eps = guided_eps(model, x, t, cond, uncond, guidance_scale, schedule)
         x = schedule.ddim_step(x, eps, t, t_prev, eta, generator)
     return x
 
@@ -327,8 +361,10 @@ class DiffusionTrainSettings:
     p_uncond : float
         Probability that a training caption is replaced by ``""`` (0.1), which trains
         the unconditional prediction classifier-free guidance needs.
-    timesteps, beta_schedule
+    timesteps, beta_schedule, prediction
         The :class:`NoiseSchedule` (:meth:`noise_schedule`); sample with the same one.
+        ``prediction="v_prediction"`` trains the UNet to output ``v`` (Stable Diffusion
+        2.1's parameterisation) instead of ``ε``.
     grad_clip : float or None
         Gradient-norm clipping of all trained parameters.
     train_text_encoder : bool
@@ -344,6 +380,7 @@ class DiffusionTrainSettings:
     p_uncond: float = 0.1
     timesteps: int = 1000
     beta_schedule: str = "scaled_linear"
+    prediction: str = "epsilon"
     grad_clip: float | None = 1.0
     train_text_encoder: bool = True
     seed: int = 0
@@ -359,12 +396,14 @@ class DiffusionTrainSettings:
             raise ValueError(f"DiffusionTrainSettings.p_uncond must be in [0, 1], got {self.p_uncond!r}")
         if self.beta_schedule not in BETA_SCHEDULES:
             raise ValueError(f"DiffusionTrainSettings.beta_schedule must be one of {tuple(BETA_SCHEDULES)}, got {self.beta_schedule!r}")
+        if self.prediction not in PREDICTION_TYPES:
+            raise ValueError(f"DiffusionTrainSettings.prediction must be one of {PREDICTION_TYPES}, got {self.prediction!r}")
         if self.grad_clip is not None and not self.grad_clip > 0:
             raise ValueError(f"DiffusionTrainSettings.grad_clip must be None or positive, got {self.grad_clip!r}")
 
     def noise_schedule(self) -> NoiseSchedule:
         """The :class:`NoiseSchedule` of these settings."""
-        return NoiseSchedule(self.timesteps, self.beta_schedule)
+        return NoiseSchedule(self.timesteps, self.beta_schedule, prediction=self.prediction)
 
 
 def train_diffusion(
@@ -383,7 +422,10 @@ def train_diffusion(
 
     Each step draws a batch of images, a timestep ``t ~ U{0, …, T − 1}`` and noise ``ε`` per
     image, replaces each caption by ``""`` with probability ``p_uncond``, and regresses
-    the noise. The context is the text encoder's ``c``; with ``orientation`` it is
+    the noise. With ``settings.prediction="v_prediction"`` the UNet regresses
+    ``v = √ᾱ_t ε − √(1 − ᾱ_t) x_0`` instead (:meth:`NoiseSchedule.target`); since
+    ``ε − ε̂ = √ᾱ_t (v − v̂)``, this is Eq. (4.5) weighted by ``1/ᾱ_t``, which puts more
+    weight on the noisy steps that decide an image's layout. The context is the text encoder's ``c``; with ``orientation`` it is
     ``c′ = orientation.condition(c, poses)`` (OrientDream, ``c′ = c + p``); with a UNet
     that has ``camera_dim``, ``camera`` is its camera input (MVDream-style). Dropping the
     caption keeps the orientation and camera, as :func:`make_condition` builds the
@@ -472,8 +514,8 @@ def train_diffusion(
         if orientation is not None:
             context = orientation.condition(context, poses[idx])
         x_t = schedule.q_sample(x_all[idx_d], t, noise)
-        eps = unet(x_t, t, context, mask, None if camera is None else camera[idx].to(device))
-        loss = F.mse_loss(eps, noise)
+        output = unet(x_t, t, context, mask, None if camera is None else camera[idx].to(device))
+        loss = F.mse_loss(output, schedule.target(x_all[idx_d], noise, t))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if settings.grad_clip is not None:

@@ -190,7 +190,7 @@ def save_diffusion_model(model: DiffusionModel, path: str | Path) -> Path:
         "max_length": te.tokenizer.max_length,
         "text_layers": len(te.encoder.layers),
         "text_heads": te.encoder.layers[0].self_attn.num_heads,
-        "schedule": {"timesteps": model.schedule.timesteps, "kind": model.schedule.kind},
+        "schedule": {"timesteps": model.schedule.timesteps, "kind": model.schedule.kind, "prediction": model.schedule.prediction},
         "orientation": model.orientation.kind if model.orientation is not None else None,
         "unet": model.unet.state_dict(),
         "text_encoder": te.state_dict(),
@@ -222,7 +222,7 @@ def load_diffusion_model(path: str | Path) -> DiffusionModel:
     if blob["orientation"] is not None:
         orientation = OrientationEmbedding(blob["orientation"], cfg.context_dim)
         orientation.load_state_dict(blob["orientation_state"])
-    schedule = NoiseSchedule(blob["schedule"]["timesteps"], blob["schedule"]["kind"])
+    schedule = NoiseSchedule(blob["schedule"]["timesteps"], blob["schedule"]["kind"], prediction=blob["schedule"].get("prediction", "epsilon"))
     model = DiffusionModel(blob["name"], unet.eval(), text_encoder.eval(), schedule, orientation, blob["suffix"])
     if orientation is not None:
         orientation.eval()

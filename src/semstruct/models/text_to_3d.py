@@ -215,7 +215,8 @@ class DiffusionGuidance:
         ``s``: threestudio's SDS uses 100; a DDIM sampler, and so the targets of
         :func:`optimize_decoupled`, rather Stable Diffusion's 7.5.
     schedule : NoiseSchedule
-        The one the UNet was trained with.
+        The one the UNet was trained with; it also says whether the UNet outputs ``ε`` or
+        ``v`` (``prediction``).
     """
 
     unet: ConditionalUNet
@@ -232,7 +233,7 @@ class DiffusionGuidance:
     @torch.no_grad()
     def eps(self, x_t: torch.Tensor, t: torch.Tensor, poses: torch.Tensor, azimuths: torch.Tensor, elevations: torch.Tensor) -> torch.Tensor:
         cond, uncond = self.conditions(poses, azimuths, elevations)
-        return guided_eps(self.unet, x_t, t, cond, uncond, self.scale)
+        return guided_eps(self.unet, x_t, t, cond, uncond, self.scale, self.schedule)
 
 
 def _check_pair(unet: ConditionalUNet, text_encoder: TextEncoder, camera: bool) -> None:
