@@ -363,7 +363,7 @@ ch5_ea3d:
   segmenter_objects: 120
   segmenter_views: 6
   segmenter_steps: 400
-  prompt: text
+  prompt: point
   mask_views: 16
   occupancy_iterations: 200
   occupancy_rays: 512
@@ -374,7 +374,7 @@ ch5_ea3d:
   init_iterations: 200
   distill_iterations: 150
   distill_views: 4
-  segmentation_resolutions: [16, 32, 64, 128]
+  segmentation_resolutions: [32, 64, 128, 256]
   ablation_distill_iterations: 80
   edit_category: bird
   sds_iterations: 100

@@ -34,7 +34,7 @@ def test_tables_cover_every_method_scene_and_resolution(out):
     dmtet = pd.read_csv(out / "tables" / "dmtet_distillation.csv")
     assert set(dmtet["init"]) == {"mask", "sphere"}
     cost = pd.read_csv(out / "tables" / "compute_cost.csv", index_col=0)
-    assert (cost["GFLOPs per query"] > 0).all()
+    assert list(cost.index) == ["occupancy network", "segmenter"] and (cost["GFLOPs per query"] > 0).all()
     sequence = pd.read_csv(out / "tables" / "sequential_edits.csv")
     assert list(sequence["step"]) == [0, 1, 2] and (sequence["networks"] == 3).all()
 
@@ -44,6 +44,8 @@ def test_claims_metrics_meshes_models_and_recording(out):
     assert set(claims) == {"ea3d_beats_dreamfusion_editing", "occupancy_more_consistent_than_raw_masks",
                            "native_resolution_segmentation_suffices", "mask_initialisation_needed"}
     assert all(c["reproduced"] in (True, False) for c in claims.values())
+    cost = claims["occupancy_more_consistent_than_raw_masks"]["measured"]["gflops_per_query"]
+    assert cost["occupancy network"] < cost["segmenter"]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["claims"] == 4 and 0 <= metrics["iou_3d"] <= 1
     for name in ("leaf_ladybug_mug_moved", "leaf_ladybug_mug_replaced", "leaf_ladybug_mug_sequential"):

@@ -61,3 +61,17 @@ def test_distillation_lowers_eq_5_15_and_learns_the_target_colour():
         distill_dmtets([dmtet, dmtet], targets, DistillSettings(iterations=1), progress=False)
     with pytest.raises(ValueError, match="albedo_warmup"):
         DistillSettings(albedo_warmup=-1)
+
+
+def test_distillation_removes_a_surface_where_the_mask_is_empty_even_when_it_is_black():
+    """Over a black background a black surface would match an all-black target; the random backgrounds make coverage cost."""
+    K = default_intrinsics(24, 24)
+    poses = np.stack([orbit_pose(a, 20.0) for a in np.linspace(0, 360, 6, endpoint=False)])
+    dmtet, _ = init_dmtet(Box(), DMTetConfig(grid_resolution=10), "mask", iterations=100)
+    targets = DistillTargets(poses, K, torch.zeros(6, 3, 24, 24), torch.zeros(1, 6, 24, 24))
+    with torch.no_grad():
+        before = render_dmtet(dmtet, poses, K, 24, 24).alpha.mean()
+    distill_dmtets([dmtet], targets, DistillSettings(iterations=60, albedo_warmup=10, lr=1e-2), progress=False)
+    with torch.no_grad():
+        after = render_dmtet(dmtet, poses, K, 24, 24).alpha.mean()
+    assert before > 0.05 and after < 0.3 * before

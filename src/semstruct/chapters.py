@@ -285,7 +285,7 @@ class Ch5Ea3dParams(ChapterParams):
     segmenter_objects: int = Field(120, ge=2, description="random composites the default segmenter trains on")
     segmenter_views: int = Field(6, ge=1, description="views per training composite")
     segmenter_steps: int = Field(400, ge=1)
-    prompt: Literal["text", "point", "box"] = Field("text", description="prompt kind of the main runs (all three are compared)")
+    prompt: Literal["text", "point", "box"] = Field("point", description="prompt kind of the main runs (all three are compared)")
     mask_views: int = Field(16, ge=2, description="NeRF views segmented per scene (N of §5.3.1)")
     occupancy_iterations: int = Field(200, ge=1)
     occupancy_rays: int = Field(512, ge=16)
@@ -297,7 +297,7 @@ class Ch5Ea3dParams(ChapterParams):
     distill_iterations: int = Field(150, ge=1)
     distill_views: int = Field(4, ge=1, description="views per distillation step")
     segmentation_resolutions: list[Annotated[int, Field(ge=8, le=512)]] = Field(
-        default_factory=lambda: [16, 32, 64, 128], min_length=2, description="segmenter input sizes of the Fig. 5.6 ablation"
+        default_factory=lambda: [32, 64, 128, 256], min_length=2, description="segmenter input sizes of the Fig. 5.6 ablation"
     )
     ablation_distill_iterations: int = Field(80, ge=1, description="distillation steps of each resolution-ablation run")
     edit_category: Literal["bunny", "cat", "dog", "bird", "car", "chair", "lamp", "mug"] = Field(

@@ -156,8 +156,12 @@ def distill_dmtets(dmtets, targets: DistillTargets, settings: DistillSettings = 
     """Optimise ``dmtets`` (one per network of ``targets``, same order) in place with ``L_d`` of Eqs. (5.15)–(5.16).
 
     Each step draws ``views_per_step`` views and adds, for every DMTet ``k``, the mean
-    squared error between its rasterisation (black background) and ``I_i ∗ R_rm(O_k, p_i)``;
-    geometry is frozen for the first ``albedo_warmup`` steps.
+    squared error between its rasterisation and ``I_i ∗ R_rm(O_k, p_i)``; geometry is
+    frozen for the first ``albedo_warmup`` steps. Both sides are composited over one random
+    colour per view (``b``: the rasterisation ``α A + (1 − α) b``, the target
+    ``I R + (1 − R) b``), which is Eq. (5.16) with a varying background instead of black:
+    over black, a black stray surface costs nothing, and DMTets of small parts kept dark
+    shells at the grid's edge.
 
     Returns one row per step: ``step``, ``loss`` (the sum over DMTets), ``loss_<k>`` per
     DMTet and ``elapsed``.
@@ -178,9 +182,12 @@ def distill_dmtets(dmtets, targets: DistillTargets, settings: DistillSettings = 
         opt.param_groups[0]["lr"] = settings.lr if step >= settings.albedo_warmup else 0.0
         views = torch.randperm(n, generator=gen)[: settings.views_per_step]
         losses = []
+        bg = torch.rand((len(views), 3, 1, 1), generator=gen)
         for k, dmtet in enumerate(dmtets):
             out = render_dmtet(dmtet, targets.poses[views.numpy()], targets.K, w, h, sigma=settings.sigma)
-            losses.append(((out.image - full[k][views]) ** 2).mean())
+            rendered = out.image + (1.0 - out.alpha[:, None]) * bg
+            target = full[k][views] + (1.0 - targets.masks[k][views][:, None]) * bg
+            losses.append(((rendered - target) ** 2).mean())
         loss = torch.stack(losses).sum()
         opt.zero_grad(set_to_none=True)
         loss.backward()
