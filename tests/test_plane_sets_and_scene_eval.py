@@ -1,9 +1,11 @@
 """PlaneSet helpers, the Chapter 2 scene evaluation and the resource meter."""
 
+import time
+
 import numpy as np
 import pytest
 
-from semstruct.analysis.resource_usage import measure
+from semstruct.analysis.resource_usage import measure, median_seconds
 from semstruct.analysis.uniplane_eval import evaluate_scene, normal_errors
 from semstruct.geometry.plane_sets import PlaneSet, dense_plane_points, patch_mesh
 from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_scene
@@ -74,3 +76,14 @@ def test_measure_sees_a_large_allocation():
         block = np.ones((2000, 2000))
         block.sum()
     assert usage.peak_bytes >= 0.9 * block.nbytes and usage.seconds > 0
+
+
+def test_median_seconds_warms_up_once_and_ignores_one_slow_call():
+    delays = iter([0.3, 0.01, 0.2, 0.01, 0.01])  # the warm-up, then the timed calls
+    calls = []
+
+    def fn():
+        calls.append(1)
+        time.sleep(next(delays))
+
+    assert median_seconds(fn, repeats=4) < 0.1 and len(calls) == 5

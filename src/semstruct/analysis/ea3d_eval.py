@@ -20,14 +20,13 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pandas as pd
 import torch
 import trimesh
 from torch.utils.flop_counter import FlopCounterMode
 
+from semstruct.analysis.resource_usage import median_seconds
 from semstruct.models.ea3d import max_along_ray, render_occupancy_masks
 from semstruct.models.object_field import ray_box, ray_samples, view_rays
 from semstruct.models.part_segmenter import segment
@@ -187,16 +186,6 @@ def count_flops(fn) -> int:
     return int(counter.get_total_flops())
 
 
-def _median_ms(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        tic = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - tic)
-    return 1e3 * float(np.median(times))
-
-
 @torch.no_grad()
 def mask_cost(network, segmenter, size: int, n_samples: int, *, repeats: int = 3) -> pd.DataFrame:
     """§5.4.3's cost of one ``size``×``size`` view's mask: an occupancy network (max over ``n_samples`` per ray) against one segmenter pass.
@@ -222,13 +211,13 @@ def mask_cost(network, segmenter, size: int, n_samples: int, *, repeats: int = 3
         "occupancy network": {
             "GFLOPs per query": count_flops(lambda: network(torch.zeros(1, 3))) / 1e9,
             "GFLOPs per view": count_flops(lambda: max_along_ray(network, points)) / 1e9,
-            "ms per view": _median_ms(lambda: render_occupancy_masks([network], pose, K, size, size, n_samples=n_samples), repeats),
+            "ms per view": 1e3 * median_seconds(lambda: render_occupancy_masks([network], pose, K, size, size, n_samples=n_samples), repeats),
             "parameters": sum(p.numel() for p in network.parameters()),
         },
         "segmenter": {
             "GFLOPs per query": seg_flops / 1e9,
             "GFLOPs per view": seg_flops / 1e9,
-            "ms per view": _median_ms(lambda: segmenter(image, prompt), repeats),
+            "ms per view": 1e3 * median_seconds(lambda: segmenter(image, prompt), repeats),
             "parameters": sum(p.numel() for p in segmenter.parameters()),
         },
     }

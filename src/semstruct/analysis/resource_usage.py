@@ -1,4 +1,4 @@
-"""Peak memory and wall time of a block of code (the Max Mem. and ms/keyframe columns of Table 2.1).
+"""Peak memory and wall time of a block of code (the Max Mem. and ms/keyframe columns of Table 2.1), and the median time of a call.
 
 The peak is the resident set size sampled every ``interval`` seconds by a background
 thread, minus the size when the block started: it counts numpy and torch allocations alike
@@ -13,13 +13,14 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import statistics
 import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["Usage", "measure"]
+__all__ = ["Usage", "measure", "median_seconds"]
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
 _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
@@ -66,3 +67,14 @@ def measure(interval: float = 0.005) -> Iterator[Usage]:
         done.set()
         thread.join()
         usage.peak_bytes = max(peak[0], _rss_bytes()) - start_rss
+
+
+def median_seconds(fn, repeats: int = 5) -> float:
+    """Median wall time of ``repeats`` calls of ``fn()`` after one untimed warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - tic)
+    return float(statistics.median(times))
