@@ -10,11 +10,27 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from semstruct.synth.composite_objects import parse_composite_spec
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+def _existing_file(value: str) -> str:
+    if not Path(value).is_file():
+        raise ValueError(f"file not found: {value}")
+    return value
+
+
+def _existing_dir(value: str) -> str:
+    if not Path(value).is_dir():
+        raise ValueError(f"folder not found: {value}")
+    return value
+
+
+ExistingFile = Annotated[str, AfterValidator(_existing_file)]
+ExistingDir = Annotated[str, AfterValidator(_existing_dir)]
 
 
 class ChapterParams(BaseModel):
@@ -66,24 +82,10 @@ class Ch7WireframesParams(ChapterParams):
     effort_duplicate: float = Field(0.5, ge=0.0, description="cost of merging a duplicated vertex")
     effort_per_metre: float = Field(1.0, ge=0.0, description="cost per metre of dragging a misplaced vertex")
     bt_reg: float = Field(0.01, ge=0.0, description="λ of Eq. (7.11)")
-    rankings_csv: str | None = Field(None, description="real triplet rankings (rater,item_a,item_b,item_c,ranking)")
-    wireframes_dir: str | None = Field(
+    rankings_csv: ExistingFile | None = Field(None, description="real triplet rankings (rater,item_a,item_b,item_c,ranking)")
+    wireframes_dir: ExistingDir | None = Field(
         None, description="the ranked wireframes: <dir>/<building>/gt.obj and <dir>/<building>/<name>.obj"
     )
-
-    @field_validator("rankings_csv")
-    @classmethod
-    def _csv_exists(cls, value: str | None) -> str | None:
-        if value is not None and not Path(value).is_file():
-            raise ValueError(f"file not found: {value}")
-        return value
-
-    @field_validator("wireframes_dir")
-    @classmethod
-    def _dir_exists(cls, value: str | None) -> str | None:
-        if value is not None and not Path(value).is_dir():
-            raise ValueError(f"folder not found: {value}")
-        return value
 
     @model_validator(mode="after")
     def _wireframes_need_rankings(self) -> Ch7WireframesParams:
@@ -145,7 +147,7 @@ class Ch2UniplaneParams(ChapterParams):
     decoder_layers: int = Field(2, ge=1)
     epochs: int = Field(12, ge=1)
     lr: float = Field(2e-3, gt=0.0)
-    mnasnet_weights: str | None = Field(None, description="local torchvision MnasNet state dict to start the 2D backbone from")
+    mnasnet_weights: ExistingFile | None = Field(None, description="local torchvision MnasNet state dict to start the 2D backbone from")
     occupancy_threshold: Probability = 0.5
     class_threshold: Probability = 0.5
     mask_threshold: Probability = 0.5
@@ -156,13 +158,6 @@ class Ch2UniplaneParams(ChapterParams):
     texture_steps: int = Field(60, ge=1, description="Adam steps of the rendering-loss refinement")
     texture_resolution: int = Field(64, ge=4, description="texels per side of each plane chart")
     geometry_threshold: float = Field(0.08, gt=0.0, description="distance for Prec/Recall/F-score, metres (paper: 0.05 at 4 cm voxels)")
-
-    @field_validator("mnasnet_weights")
-    @classmethod
-    def _weights_exist(cls, value: str | None) -> str | None:
-        if value is not None and not Path(value).is_file():
-            raise ValueError(f"file not found: {value}")
-        return value
 
 
 FITTER_PARAMETERS = ("n_min", "epsilon", "epsilon_cluster", "tau_n", "p_hat")
@@ -270,7 +265,7 @@ class Ch5Ea3dParams(ChapterParams):
     """Chapter 5: prompt-driven 3D masks by occupancy fields, dual DMTet distillation and editing."""
 
     ch4_dir: str = Field("reports/ch4_orientdream", description="finished Chapter 4 run whose base diffusion model guides the SDS edits")
-    sam_checkpoint: str | None = Field(None, description="local segment_anything checkpoint (vit_b/l/h) to use instead of the trained segmenter")
+    sam_checkpoint: ExistingFile | None = Field(None, description="local segment_anything checkpoint (vit_b/l/h) to use instead of the trained segmenter")
     sam_model_type: Literal["vit_b", "vit_l", "vit_h"] = "vit_b"
     scenes: list[Annotated[str, Field(pattern=SCENE_PATTERN)]] = Field(
         default_factory=lambda: ["leaf:ladybug", "bunny:hat", "pear:stem", "leaf:ladybug+mug"], min_length=1,
@@ -308,13 +303,6 @@ class Ch5Ea3dParams(ChapterParams):
     sds_lr: float = Field(0.01, gt=0.0)
     clip_objects: int = Field(160, ge=4, description="composites the in-domain CLIP trains on")
     clip_epochs: int = Field(8, ge=1)
-
-    @field_validator("sam_checkpoint")
-    @classmethod
-    def _checkpoint_exists(cls, value: str | None) -> str | None:
-        if value is not None and not Path(value).is_file():
-            raise ValueError(f"file not found: {value}")
-        return value
 
     @field_validator("scenes")
     @classmethod
