@@ -312,14 +312,14 @@ ch4_orientdream:
   n_plain_objects: 120
   n_test_objects: 24
   views_per_object: 16
-  image_size: 32
+  image_size: 16
   unet_channels: [32, 48, 64]
   context_dim: 64
-  base_steps: 500
-  finetune_steps: 100
+  base_steps: 1000
+  finetune_steps: 600
   batch_size: 32
   lr: 0.001
-  finetune_lr: 0.0003
+  finetune_lr: 0.001
   p_uncond: 0.1
   prediction: v_prediction
   guidance_scale: 3.0

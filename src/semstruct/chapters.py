@@ -220,14 +220,20 @@ class Ch4OrientdreamParams(ChapterParams):
     n_plain_objects: int = Field(120, ge=4, description="plain-textured objects (the Objaverse stand-in MVDream-style fine-tunes on)")
     n_test_objects: int = Field(24, ge=2, description="held-out textured objects (evaluator test, FID reference)")
     views_per_object: int = Field(16, ge=2, description="orbit views per object (azimuth all round, elevation -10..60)")
-    image_size: int = Field(32, ge=16, le=256, multiple_of=8, description="image side in pixels (paper: 256 latents of 512 images)")
+    image_size: int = Field(
+        16, ge=16, le=256, multiple_of=8,
+        description="side of the renders and of the diffusion models' images, pixels (paper: 64×64 latents of 512 images); "
+        "16 fits two CPU cores: in the same training time a 32 px model draws blobs whose category and facing cannot be read",
+    )
     unet_channels: list[Annotated[int, Field(ge=8, multiple_of=8)]] = Field(default_factory=lambda: [32, 48, 64])
     context_dim: int = Field(64, ge=8, multiple_of=8, description="text context width")
-    base_steps: int = Field(500, ge=1, description="Adam steps of the base model (the 'SD')")
-    finetune_steps: int = Field(100, ge=1, description="Adam steps of every view-conditioned fine-tune (paper: 2 epochs of MVImgNet)")
+    base_steps: int = Field(1000, ge=1, description="Adam steps of the base model (the 'SD')")
+    finetune_steps: int = Field(
+        600, ge=1, description="Adam steps of every view-conditioned fine-tune, 10 epochs of the textured set (paper: 2 epochs of MVImgNet)"
+    )
     batch_size: int = Field(32, ge=1)
     lr: float = Field(0.001, gt=0.0, description="Adam step of the base model")
-    finetune_lr: float = Field(0.0003, gt=0.0, description="Adam step of the fine-tunes (a restart at the base rate jolts the model)")
+    finetune_lr: float = Field(0.001, gt=0.0, description="Adam step of the fine-tunes")
     p_uncond: Probability = Field(0.1, description="caption dropout for classifier-free guidance")
     prediction: Literal["epsilon", "v_prediction"] = Field(
         "v_prediction", description="what the UNet outputs: the noise (Eq. 4.5 as written) or v (Stable Diffusion 2.1's parameterisation)"

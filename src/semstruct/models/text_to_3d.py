@@ -348,7 +348,7 @@ class SDSSettings:
     t_range : (float, float)
         ``t ~ U{⌊lo · T⌋, …, ⌊hi · T⌋}`` per view (threestudio: 0.02, 0.98).
     width, height, n_samples : int
-        Rendering size (the diffusion models' 32×32) and samples per ray.
+        Rendering size (the diffusion model's training size) and samples per ray.
     background : float
         Background grey of the renderings (1 = white, as the object data).
     perturb : bool
