@@ -78,6 +78,7 @@ stages:
       - notebooks/ch5_ea3d.ipynb
       - src/semstruct
       - reports/ch4_orientdream/models
+      - reports/ch4_orientdream/run.json
     params:
       - profile
       - profiles

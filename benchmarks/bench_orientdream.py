@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/bench_orientdream.py``; prints a table and writes
 ``benchmarks/results/orientdream.md``. Sizes are the default profile's: the
-``ConditionalUNet`` at channels (32, 48, 64) and 32×32 images, the default ``ObjectField``
+``ConditionalUNet`` at channels (32, 48, 64) and 16×16 images, the default ``ObjectField``
 with 24 samples per ray, batches of 2 views (one thread). Reported: UNet training images/s
 (batch 32) and sampling images/s (one guided ε̂ = two UNet passes, batch 64), field rays/s
 forward + backward, and the median wall time of an SDS step and of a decoupled outer step
@@ -29,6 +29,7 @@ from semstruct.models.orientation_encoding import OrientationEmbedding
 from semstruct.models.text_encoder import CaptionTokenizer, TextEncoder
 from semstruct.models.text_to_3d import CameraRanges, DecoupledSettings, SDSSettings, orientation_guidance, optimize_decoupled, optimize_sds, sample_cameras
 
+SIZE = 16  # ch4_orientdream.image_size of the default profile
 
 
 def main() -> int:
@@ -37,7 +38,7 @@ def main() -> int:
     tokenizer = CaptionTokenizer.from_captions(["a red bunny", "a wooden chair"])
     text = TextEncoder(tokenizer, dim=64)
     unet = ConditionalUNet(UNetConfig())
-    images = torch.rand(64, 3, 32, 32) * 2 - 1
+    images = torch.rand(64, 3, SIZE, SIZE) * 2 - 1
     train = DiffusionTrainSettings(steps=5, batch_size=32)
     tic = time.perf_counter()
     train_diffusion(unet, text, images, ["a red bunny"] * 64, train, progress=False)
@@ -51,21 +52,21 @@ def main() -> int:
         sample_rate = 64 / median_seconds(lambda: (unet(images, t, cond.context, cond.mask), unet(images, t, cond.context, cond.mask)), 3)
 
     field = ObjectField()
-    cams = sample_cameras(CameraRanges(), 2, torch.Generator().manual_seed(0))
+    cams = sample_cameras(CameraRanges(), 2, torch.Generator().manual_seed(0), width=SIZE, height=SIZE)
 
     def render_step():
-        render_views(field, cams.poses, cams.K, 32, 32, n_samples=24, perturb=True).mean().backward()
+        render_views(field, cams.poses, cams.K, SIZE, SIZE, n_samples=24, perturb=True).mean().backward()
 
-    rays_rate = 2 * 32 * 32 / median_seconds(render_step, 5)
+    rays_rate = 2 * SIZE * SIZE / median_seconds(render_step, 5)
 
     guidance = orientation_guidance(unet, text, OrientationEmbedding("quaternion_sine", 64).eval(), "a red bunny", 20.0, NoiseSchedule())
-    sds = optimize_sds(ObjectField(), guidance, CameraRanges(), SDSSettings(iterations=12, batch=2, n_samples=24), progress=False)
-    dec = optimize_decoupled(ObjectField(), guidance, CameraRanges(), DecoupledSettings(iterations=6, nerf_steps_per_eval=4, batch=2, n_samples=24), progress=False)
+    sds = optimize_sds(ObjectField(), guidance, CameraRanges(), SDSSettings(iterations=12, batch=2, width=SIZE, height=SIZE, n_samples=24), progress=False)
+    dec = optimize_decoupled(ObjectField(), guidance, CameraRanges(), DecoupledSettings(iterations=6, nerf_steps_per_eval=4, batch=2, width=SIZE, height=SIZE, n_samples=24), progress=False)
     sds_step = float(np.median(sds.seconds.iloc[2:]))
     dec_step = float(np.median(dec.seconds.iloc[1:]))
     lines = [
         "| quantity | value |", "|---|---:|",
-        f"| UNet training images/s (batch 32, 32×32) | {train_rate:.0f} |",
+        f"| UNet training images/s (batch 32, {SIZE}×{SIZE}) | {train_rate:.0f} |",
         f"| UNet guided sampling images/s (2 passes, batch 64) | {sample_rate:.0f} |",
         f"| field rays/s forward + backward (24 samples) | {rays_rate:.0f} |",
         f"| SDS step ms (1 evaluation, 1 NeRF update) | {1e3 * sds_step:.0f} |",
