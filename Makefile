@@ -5,7 +5,7 @@ BIN := $(CURDIR)/$(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 export PATH := $(BIN):$(PATH)
 
-.PHONY: venv repro smoke test lab bench
+.PHONY: venv repro smoke test test-kernels lab bench
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,18 @@ smoke: venv
 ## The test suite (unit tests, one smoke execution per notebook, the pipeline no-op check).
 test: venv
 	python -m pytest
+
+## The tests marked `trains` under each CPU kernel set torch can pick (ATEN_CPU_CAPABILITY) and
+## 1 and 2 threads: a trained value that passes on one CPU must pass on all of them.
+## `native` is this CPU's own set; `make test-kernels KERNELS=avx2 THREADS=1` runs one combination.
+KERNELS ?= default avx2 native
+THREADS ?= 1 2
+test-kernels: venv
+	@set -e; for k in $(KERNELS); do for t in $(THREADS); do \
+	  echo "== ATEN_CPU_CAPABILITY=$$k, $$t torch threads"; \
+	  if [ "$$k" = native ]; then unset ATEN_CPU_CAPABILITY; else export ATEN_CPU_CAPABILITY=$$k; fi; \
+	  OMP_NUM_THREADS=$$t python -m pytest -q -m trains -p no:cacheprovider; \
+	done; done
 
 ## JupyterLab with the project's kernel (the venv's python3).
 lab: venv

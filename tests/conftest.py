@@ -11,6 +11,16 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
+def pytest_report_header(config):
+    """The torch kernel set and thread count: trained values differ between them (see `make test-kernels`)."""
+    import torch
+
+    forced = os.environ.get("ATEN_CPU_CAPABILITY")
+    return f"torch {torch.__version__}: {torch.backends.cpu.get_cpu_capability()} kernels" + (
+        f" (ATEN_CPU_CAPABILITY={forced})" if forced else " (this CPU's own)"
+    ) + f", {torch.get_num_threads()} threads"
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

@@ -17,7 +17,7 @@ from semstruct.synth.objects import random_object
 SIZE = 32
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _renders(objects, views: int, seed: int):
@@ -32,13 +32,18 @@ def _renders(objects, views: int, seed: int):
 
 @pytest.fixture(scope="module")
 def trained():
-    """12 random objects, 32 training and 8 held-out views each; trained once per module."""
+    """12 random objects, 32 training and 8 held-out views each; trained once per module.
+
+    16 epochs: after 8 the held-out R-Precision was 0.90 and 0.94 under the default and AVX2
+    kernels but 0.48 under AVX-512 (the BatchNorm statistics of a model still moving fast);
+    after 16 it is 0.82-0.85 under all three, far from the 0.5 the test asks.
+    """
     n = torch.get_num_threads()
     torch.set_num_threads(1)
     objects = [random_object(np.random.default_rng(200 + i)) for i in range(12)]
     images, captions = _renders(objects, 32, seed=0)
     tokenizer = CaptionTokenizer.from_captions(captions)
-    model, history = train_clip(images, captions, tokenizer, ClipConfig(epochs=8, batch_size=32), progress=False)
+    model, history = train_clip(images, captions, tokenizer, ClipConfig(epochs=16, batch_size=32), progress=False)
     torch.set_num_threads(n)
     return model, history, _renders(objects, 8, seed=1)
 
@@ -108,6 +113,8 @@ def test_trained_clip_retrieves_the_caption_of_held_out_renders(trained):
     assert history["loss"].iloc[-1] < history["loss"].iloc[0]
     prompt_set = sorted(set(captions))
     chance = 1.0 / len(prompt_set)
+    # 0.82-0.85 measured across kernel sets; a model that ignores the image (or a retrieval that
+    # scores the wrong axis) sits at chance, 1/11.
     assert r_precision(model, images, captions, prompt_set) > max(0.5, 3 * chance)
 
 

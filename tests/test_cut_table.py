@@ -6,6 +6,8 @@ import pytest
 from semstruct.analysis.cut_table import TABLE_6_1, ClipSets, CutTrainSettings, RowSpec, train_row
 from semstruct.models.cut_training import MIN_DISTANCE_S
 
+pytestmark = pytest.mark.trains
+
 
 def test_table_has_the_ten_rows_of_the_dissertation():
     assert len(TABLE_6_1) == 10

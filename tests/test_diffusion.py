@@ -27,7 +27,7 @@ from semstruct.render.object_views import orbit_pose
 TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4)
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _alphas_cumprod_np(kind="scaled_linear", t=1000):

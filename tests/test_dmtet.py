@@ -15,7 +15,7 @@ from semstruct.models.dmtet import (
     sphere_init,
 )
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _signed_volumes(vertices, tets):

@@ -21,7 +21,7 @@ from semstruct.models.object_field import ray_samples
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 class BallField(torch.nn.Module):

@@ -7,7 +7,7 @@ from semstruct.models.ea3d_distill import DistillSettings, DistillTargets, disti
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 class Box(torch.nn.Module):

@@ -16,6 +16,8 @@ from semstruct.models.cut_training import (
 )
 from semstruct.models.losses import soft_cross_entropy
 
+pytestmark = pytest.mark.trains
+
 SIZE, T = 32, 16
 # The paper's 0.1 (§6.4.3) diverges in eval mode with these 4-step epochs: batch-norm
 # running statistics lag behind weights that move that fast.

@@ -17,6 +17,8 @@ from semstruct.models.ominiplane import (
     train_query_net,
 )
 
+pytestmark = pytest.mark.trains
+
 
 def box_cloud(rng, n_per_face=150, size=(3.0, 4.0, 2.5), noise=0.005, frame=0):
     """Points on the six faces of an axis-aligned box, with GT plane ids 1..6 and outward normals."""

@@ -8,7 +8,7 @@ from semstruct.render.object_views import orbit_pose, render_object
 from semstruct.render.raycast import default_intrinsics
 from semstruct.synth.objects import make_object
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def test_view_psnr_matches_the_definition():

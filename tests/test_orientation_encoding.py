@@ -23,7 +23,7 @@ from semstruct.models.orientation_encoding import (
 from semstruct.render.object_views import orbit_pose
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _angle(q0: torch.Tensor, q1: torch.Tensor) -> torch.Tensor:

@@ -21,7 +21,7 @@ TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=16, heads
 STEPS = DiffusionTrainSettings(steps=3, batch_size=4, seed=0)
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 from semstruct.synth.composite_objects import make_composite, render_composite_views
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 TINY = dict(channels=(8, 16, 32), grounder_channels=(4, 8))
 
@@ -43,10 +43,14 @@ def view():
 
 @pytest.fixture(scope="module")
 def overfit(view):
-    """A tiny segmenter and grounder trained on the one view only (300 steps)."""
+    """A tiny segmenter and grounder trained on the one view only, until they have memorised it.
+
+    After 300 steps the hat's box-prompt IoU was 0.818 under the default kernels and 0.795
+    under AVX2/AVX-512; after 500 every prompt gives IoU 1.0 under all three.
+    """
     images, part_ids, nouns = view
     settings = SegmenterSettings(
-        steps=300, batch_size=6, lr=1e-2, image_size=32, train_sizes=(32,), prompt_mix=(0.3, 0.5, 0.2), **TINY
+        steps=500, batch_size=6, lr=1e-2, image_size=32, train_sizes=(32,), prompt_mix=(0.3, 0.5, 0.2), **TINY
     )
     # Module-scoped fixtures run before the function-scoped one_torch_thread.
     threads = torch.get_num_threads()
@@ -216,10 +220,12 @@ def test_overfits_one_view(view, overfit):
         # The click a user makes: the pixel farthest from the part's outline.
         r, c = np.unravel_index(np.argmax(ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1]), mask.shape)
         centre = np.array([[c, r]], dtype=float)
+        # Memorised: IoU 1.0 for both prompt kinds (measured under every kernel set). A segmenter
+        # that ignores its prompt returns one mask for both parts: as they are disjoint, the two
+        # IoUs then sum to at most 1, and one of them is <= 0.5.
         assert iou(segment(seg, images, points=centre)[0], mask) > 0.9, noun
-        # A box is looser: the hat's box also holds the tips of the ears that come through it.
-        assert iou(segment(seg, images, boxes=box_of(mask))[0], mask) > 0.8, noun
-    assert isinstance(history, pd.DataFrame) and len(history) == 300
+        assert iou(segment(seg, images, boxes=box_of(mask))[0], mask) > 0.9, noun
+    assert isinstance(history, pd.DataFrame) and len(history) == 500
     assert list(history.columns) == ["step", "size", "segmenter_loss", "grounder_loss", "seconds"]
     first, last = history.segmenter_loss.iloc[:20].mean(), history.segmenter_loss.iloc[-20:].mean()
     assert last < 0.3 * first

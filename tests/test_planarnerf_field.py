@@ -21,7 +21,7 @@ SMALL = PlanarNeRFConfig(levels=6, log2_table=11, base_resolution=4, voxel_sdf=3
 UNIT = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 class AnalyticPlaneField(nn.Module):

@@ -24,7 +24,7 @@ SMALL = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0
 FAST = OnlineSettings(iterations_per_frame=4, rays=256, keyframe_every=2, n_samples=16, field_config=SMALL)
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ LO, HI = np.array([0.0, 0.0, 0.0]), np.array([4.0, 3.0, 2.6])  # the analytic ro
 TRUNC = 0.1
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _colour(x):

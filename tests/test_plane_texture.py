@@ -14,6 +14,8 @@ from semstruct.render.plane_render import camera_rays, planes_from_set, render_p
 from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_scene
 from semstruct.synth.textures import MATERIAL_IDS
 
+pytestmark = pytest.mark.trains
+
 
 @pytest.fixture(scope="module", autouse=True)
 def one_thread():

@@ -27,7 +27,7 @@ from semstruct.models.text_to_3d import (
 from semstruct.render.raycast import default_intrinsics
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 SIZE = 16

@@ -27,6 +27,8 @@ from semstruct.models.uniplane import (
 )
 from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_scene
 
+pytestmark = pytest.mark.trains
+
 SMALL = UniPlaneConfig(width=16, trunk_layers=2, embed_dim=8, n_queries=12, decoder_layers=1)
 
 

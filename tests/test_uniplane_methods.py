@@ -10,6 +10,8 @@ from semstruct.models.uniplane import UniPlaneConfig, UniPlaneNet, mask_plane_pa
 from semstruct.render.plane_render import planes_from_set
 from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_scene
 
+pytestmark = pytest.mark.trains
+
 
 @pytest.fixture(scope="module")
 def room():

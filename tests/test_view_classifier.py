@@ -21,7 +21,7 @@ from semstruct.synth.objects import CATEGORIES, make_object
 SIZE = 32
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
 
 
 def _renders(objects, views: int, seed: int):
