@@ -281,7 +281,8 @@ def test_overfit_one_image_then_sample_it():
     cond = make_condition(text, ["a red ball"] * 4)
     baseline = float((x - x.mean(dim=(2, 3), keepdim=True)).abs().mean())  # the image's mean colour: 0.33
     stochastic = ddim_sample(unet, (4, 3, 16, 16), cond, None, 1.0, steps=50, generator=torch.Generator().manual_seed(0), eta=1.0)
-    # 0.31 of the baseline measured with torch 2.13 on this CPU: well below the mean colour's error
+    # 0.21 of the baseline under the default, AVX2 and AVX-512 kernels of one CPU, 0.31 on another;
+    # the same UNet untrained draws samples 38-52x the baseline away.
     assert float((stochastic - x).abs().mean()) < 0.4 * baseline
     deterministic = ddim_sample(unet, (4, 3, 16, 16), cond, None, 1.0, steps=20, generator=torch.Generator().manual_seed(0))
     assert float((deterministic - x).abs().mean()) < baseline
