@@ -21,11 +21,14 @@ the released ground truth; the volume files are optional.
 from __future__ import annotations
 
 import pickle
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from semstruct.io.restricted_pickle import load_npy, load_pickle
 
 __all__ = [
     "PlaneAnnotation",
@@ -65,38 +68,55 @@ class PlaneAnnotation:
         return self.normals / self.offsets[:, None]
 
 
-def _load(path: Path, **kw) -> np.ndarray:
+def _load(path: Path, reader=load_npy):
+    """``reader(path)``, with a missing or unreadable file raised as a format error naming it.
+
+    Object arrays and pickles go through :mod:`semstruct.io.restricted_pickle`, so a
+    crafted file cannot run code; its refusal is reported like any other malformed file.
+    """
     if not path.is_file():
         raise PlanarReconFormatError(f"missing file: {path}")
     try:
-        return np.load(path, **kw)
-    except (OSError, ValueError, pickle.UnpicklingError) as err:
-        raise PlanarReconFormatError(f"{path} is not a readable .npy/.npz file: {err}") from err
+        return reader(path)
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise PlanarReconFormatError(f"{path} is not a readable {path.suffix} file: {err}") from err
 
 
 def read_planarrecon_annotation(scene_dir: str | Path) -> PlaneAnnotation:
     """Read ``<scene_dir>/annotation/{planes.npy, plane_points.npy}``.
 
-    Raises :class:`PlanarReconFormatError` naming the file when a file is missing, the plane
-    array is not ``(K, 3)``, a plane has zero parameters, a point set is not ``(N, 3)`` or
-    the two files disagree on the number of planes.
+    ``plane_points.npy`` is a pickled object array; it is read with the restricted
+    unpickler, which rebuilds numpy arrays only.
+
+    Raises :class:`PlanarReconFormatError` naming the file when a file is missing or holds
+    anything but arrays, the plane array is not ``(K, 3)``, a plane has zero or non-finite
+    parameters, a point set is not ``(N, 3)`` finite numbers or the two files disagree on
+    the number of planes.
     """
     folder = Path(scene_dir) / "annotation"
     planes_path, points_path = folder / "planes.npy", folder / "plane_points.npy"
     params = np.asarray(_load(planes_path), np.float64)
     if params.ndim != 2 or params.shape[1] != 3:
         raise PlanarReconFormatError(f"{planes_path}: expected (K, 3) plane parameters, got shape {params.shape}")
+    bad = ~np.isfinite(params).all(axis=1)
+    if bad.any():
+        raise PlanarReconFormatError(f"{planes_path}: planes {np.flatnonzero(bad).tolist()} have non-finite parameters")
     norms = np.linalg.norm(params, axis=1)
     if (norms <= 0).any():
         raise PlanarReconFormatError(f"{planes_path}: planes {np.flatnonzero(norms <= 0).tolist()} have zero parameters")
-    raw = _load(points_path, allow_pickle=True)
+    raw = _load(points_path)
     # np.save turns a ragged list into an object array, equal-sized sets into one (K, N, 3) array.
-    points = [np.asarray(p, np.float64) for p in raw]
+    try:
+        points = [np.asarray(p, np.float64) for p in raw]
+    except (TypeError, ValueError) as err:
+        raise PlanarReconFormatError(f"{points_path}: point sets must be arrays of numbers ({err})") from None
     if len(points) != len(params):
         raise PlanarReconFormatError(f"{points_path} holds {len(points)} point sets for {len(params)} planes in {planes_path}")
     for k, p in enumerate(points):
         if p.ndim != 2 or p.shape[1] != 3:
             raise PlanarReconFormatError(f"{points_path}: plane {k} points have shape {p.shape}, expected (N, 3)")
+        if not np.isfinite(p).all():
+            raise PlanarReconFormatError(f"{points_path}: plane {k} has non-finite points")
     return PlaneAnnotation(normals=params / norms[:, None], offsets=1.0 / norms, points=points)
 
 
@@ -128,7 +148,7 @@ def write_planarrecon_annotation(
 def read_voxel_indices(scene_dir: str | Path) -> np.ndarray:
     """Per-voxel plane indices ``(X, Y, Z) int64`` from ``<scene_dir>/indices.npz`` (``-1``: no plane)."""
     path = Path(scene_dir) / "indices.npz"
-    with _load(path) as data:
+    with _load(path, np.load) as data:
         if "arr_0" not in data:
             raise PlanarReconFormatError(f"{path} has no 'arr_0' array")
         indices = np.asarray(data["arr_0"])
@@ -149,15 +169,13 @@ def write_voxel_indices(scene_dir: str | Path, indices: np.ndarray) -> Path:
 
 
 def read_fragments(scene_dir: str | Path) -> list[dict]:
-    """The fragment list of ``<scene_dir>/fragments.pkl`` (a pickle: read only files you trust)."""
+    """The fragment list of ``<scene_dir>/fragments.pkl``.
+
+    The pickle is read with the restricted unpickler (numpy arrays inside builtins
+    containers only), so a crafted file is refused before anything it names runs.
+    """
     path = Path(scene_dir) / "fragments.pkl"
-    if not path.is_file():
-        raise PlanarReconFormatError(f"missing file: {path}")
-    with path.open("rb") as f:
-        try:
-            fragments = pickle.load(f)
-        except (pickle.UnpicklingError, EOFError) as err:
-            raise PlanarReconFormatError(f"{path} is not a readable pickle: {err}") from err
+    fragments = _load(path, load_pickle)
     for i, frag in enumerate(fragments if isinstance(fragments, list) else [None]):
         missing = [k for k in _FRAGMENT_KEYS if not isinstance(frag, dict) or k not in frag]
         if missing:
