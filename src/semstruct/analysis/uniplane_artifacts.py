@@ -14,9 +14,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-
 from semstruct.analysis.uniplane_methods import ChapterModels, InferenceSettings
+from semstruct.io.checkpoint import CheckpointError, load_checkpoint
 from semstruct.models.uniplane import UniPlaneConfig, UniPlaneNet
 from semstruct.synth.plane_fragments import FragmentScene, FragmentSettings, fragment_settings, validation_sets
 
@@ -52,18 +51,16 @@ def load_uniplane_net(path: str | Path) -> UniPlaneNet:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"Chapter 2 network not found: {path} (run the ch2_uniplane stage first)")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several unrelated types for a corrupt file
-        raise ValueError(f"{path} is not a readable torch file: {err}") from err
+    what = "Chapter 2 network file (a dict of 'config' with the UniPlaneConfig fields and 'state_dict')"
+    blob = load_checkpoint(path, what, keys=("config", "state_dict"))
     fields = {f.name for f in dataclasses.fields(UniPlaneConfig)}
-    if not isinstance(blob, dict) or not {"config", "state_dict"} <= set(blob) or set(blob["config"]) != fields:
-        raise ValueError(f"{path} is not a Chapter 2 network file (a dict of 'config' with the UniPlaneConfig fields and 'state_dict')")
+    if not isinstance(blob["config"], dict) or set(blob["config"]) != fields:
+        raise CheckpointError(f"{path} is not a {what}: its config has other fields")
     net = UniPlaneNet(UniPlaneConfig(**blob["config"]))
     try:
         net.load_state_dict(blob["state_dict"])
     except RuntimeError as err:
-        raise ValueError(f"{path}: weights do not match the stored configuration: {err}") from err
+        raise CheckpointError(f"{path}: weights do not match the stored configuration: {err}") from err
     return net.eval()
 
 

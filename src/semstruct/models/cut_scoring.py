@@ -27,6 +27,7 @@ import torch
 from scipy.signal import find_peaks
 from tqdm.auto import tqdm
 
+from semstruct.io.checkpoint import CheckpointError, checkpoint_contents, load_checkpoint
 from semstruct.models.cut_features import clip_tensor, collate
 from semstruct.models.cut_training import CutModel
 from semstruct.synth.clip_sampling import clip_frame_indices, clip_length
@@ -107,31 +108,22 @@ def save_cut_models(path: str | Path, models: CutModels) -> Path:
 def load_cut_models(path: str | Path) -> CutModels:
     """Read a file written by :func:`save_cut_models`.
 
-    Raises ``FileNotFoundError`` naming the file when it is missing and ``ValueError`` when
-    it is not a cut-model file or its weights do not fit the stored configuration.
+    Raises ``FileNotFoundError`` naming the file when it is missing and
+    :class:`~semstruct.io.checkpoint.CheckpointError` (a ``ValueError``) when it is not a
+    cut-model file or its weights do not fit the stored configuration.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"cut model not found: {path}")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several unrelated types for a corrupt file
-        raise ValueError(f"{path} is not a readable torch file: {err}") from err
-    if not isinstance(blob, dict) or blob.get("format") != _FORMAT:
-        raise ValueError(f"{path} is not a semstruct cut-model file (expected format {_FORMAT!r})")
-    missing = [k for k in ("config", "start", "end") if k not in blob]
-    missing += [f"config.{k}" for k in _CONFIG_KEYS if k not in blob.get("config", {})]
+    what = "cut model"
+    blob = load_checkpoint(path, what, fmt=_FORMAT, keys=("config", "start", "end"))
+    missing = [f"config.{k}" for k in _CONFIG_KEYS if k not in blob["config"]]
     if missing:
-        raise ValueError(f"{path} lacks {missing}")
+        raise CheckpointError(f"{path} is not a {what}: it lacks {missing}")
     cfg = blob["config"]
     nets = []
-    for task in ("start", "end"):
-        net = CutModel(cfg["channels"], width=cfg["width"])
-        try:
+    with checkpoint_contents(path, what):
+        for task in ("start", "end"):
+            net = CutModel(cfg["channels"], width=cfg["width"])
             net.load_state_dict(blob[task])
-        except RuntimeError as err:
-            raise ValueError(f"{path}: {task} weights do not match the stored configuration: {err}") from err
-        nets.append(net.eval())
+            nets.append(net.eval())
     return CutModels(
         start=nets[0],
         end=nets[1],

@@ -19,6 +19,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from semstruct.io.checkpoint import load_checkpoint
+
 __all__ = ["MnasNetBackbone", "mnasnet_depths", "load_mnasnet_weights"]
 
 # (kernel, stride, expansion, repeats) of torchvision's six inverted-residual stacks, layers[8..13].
@@ -118,13 +120,14 @@ def load_mnasnet_weights(backbone: MnasNetBackbone, path: str | Path) -> MnasNet
 
     Raises:
         FileNotFoundError: if ``path`` does not exist.
-        ValueError: naming the file and the first missing key, or the first key whose shape
-            differs (a checkpoint of another depth multiplier ``alpha``).
+        ValueError: naming the file, when it is not a readable state dict
+            (:class:`~semstruct.io.checkpoint.CheckpointError`), and the first missing key or
+            the first key whose shape differs (a checkpoint of another depth multiplier ``alpha``).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no MnasNet checkpoint at {path}")
-    source = torch.load(path, map_location="cpu", weights_only=True)
+    source = load_checkpoint(path, "torchvision MnasNet state dict")
     # Older releases were saved before BatchNorm had ``num_batches_tracked``; that counter may be absent.
     own = {k: v for k, v in backbone.state_dict().items() if k.startswith("layers.")}
     own = {k: v for k, v in own.items() if k in source or not k.endswith("num_batches_tracked")}

@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from semstruct.io.checkpoint import checkpoint_contents, load_checkpoint
 from semstruct.models.diffusion import (
     Condition,
     DiffusionTrainSettings,
@@ -203,26 +204,27 @@ def save_diffusion_model(model: DiffusionModel, path: str | Path) -> Path:
 def load_diffusion_model(path: str | Path) -> DiffusionModel:
     """Read a file written by :func:`save_diffusion_model` (eval mode).
 
-    Raises ``FileNotFoundError`` naming a missing file and ``ValueError`` for a file of
-    another kind.
+    Raises ``FileNotFoundError`` naming a missing file and
+    :class:`~semstruct.io.checkpoint.CheckpointError` (a ``ValueError``) naming the file for
+    a file of another kind, a missing entry or weights that do not fit its configuration.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"diffusion model not found: {path}")
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(blob, dict) or blob.get("format") != "semstruct-diffusion-1":
-        raise ValueError(f"{path} is not a semstruct diffusion model file")
-    tokenizer = CaptionTokenizer(blob["vocabulary"], blob["max_length"])
-    cfg = UNetConfig(**blob["unet_config"])
-    text_encoder = TextEncoder(tokenizer, dim=cfg.context_dim, layers=blob["text_layers"], heads=blob["text_heads"])
-    text_encoder.load_state_dict(blob["text_encoder"])
-    unet = ConditionalUNet(cfg)
-    unet.load_state_dict(blob["unet"])
-    orientation = None
-    if blob["orientation"] is not None:
-        orientation = OrientationEmbedding(blob["orientation"], cfg.context_dim)
-        orientation.load_state_dict(blob["orientation_state"])
-    schedule = NoiseSchedule(blob["schedule"]["timesteps"], blob["schedule"]["kind"], prediction=blob["schedule"].get("prediction", "epsilon"))
+    what = "semstruct diffusion model file"
+    blob = load_checkpoint(path, what, fmt="semstruct-diffusion-1")
+    with checkpoint_contents(path, what):
+        tokenizer = CaptionTokenizer(blob["vocabulary"], blob["max_length"])
+        cfg = UNetConfig(**blob["unet_config"])
+        text_encoder = TextEncoder(tokenizer, dim=cfg.context_dim, layers=blob["text_layers"], heads=blob["text_heads"])
+        text_encoder.load_state_dict(blob["text_encoder"])
+        unet = ConditionalUNet(cfg)
+        unet.load_state_dict(blob["unet"])
+        orientation = None
+        if blob["orientation"] is not None:
+            orientation = OrientationEmbedding(blob["orientation"], cfg.context_dim)
+            orientation.load_state_dict(blob["orientation_state"])
+        schedule = NoiseSchedule(blob["schedule"]["timesteps"], blob["schedule"]["kind"], prediction=blob["schedule"].get("prediction", "epsilon"))
     model = DiffusionModel(blob["name"], unet.eval(), text_encoder.eval(), schedule, orientation, blob["suffix"])
     if orientation is not None:
         orientation.eval()

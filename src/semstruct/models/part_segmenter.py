@@ -50,6 +50,7 @@ from scipy import ndimage
 from torch import nn
 from tqdm.auto import tqdm
 
+from semstruct.io.checkpoint import checkpoint_contents, load_checkpoint
 from semstruct.models.text_encoder import SPECIAL_TOKENS, CaptionTokenizer
 
 __all__ = [
@@ -826,19 +827,16 @@ def load_segmenter(path) -> tuple[PartSegmenter, TextGrounder | None]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"part segmenter file not found: {str(path)!r}")
-    try:
-        record = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:
-        raise ValueError(f"{str(path)!r} is not a part segmenter file written by save_segmenter ({err.__class__.__name__})") from err
-    if not isinstance(record, dict) or record.get("format") != _FORMAT:
-        raise ValueError(f"{str(path)!r} is not a part segmenter file written by save_segmenter (expected format {_FORMAT!r})")
-    s = record["segmenter"]
-    segmenter = PartSegmenter(s["channels"], s["embed_dim"], s["point_sigma"], s["context_sigma"])
-    segmenter.load_state_dict(s["state"])
-    grounder = None
-    if record["grounder"] is not None:
-        g = record["grounder"]
-        grounder = TextGrounder(g["vocabulary"], g["channels"], g["embed_dim"], g["input_size"])
-        grounder.load_state_dict(g["state"])
-        grounder.eval()
+    what = "part segmenter file written by save_segmenter"
+    record = load_checkpoint(path, what, fmt=_FORMAT, keys=("segmenter", "grounder"))
+    with checkpoint_contents(path, what):
+        s = record["segmenter"]
+        segmenter = PartSegmenter(s["channels"], s["embed_dim"], s["point_sigma"], s["context_sigma"])
+        segmenter.load_state_dict(s["state"])
+        grounder = None
+        if record["grounder"] is not None:
+            g = record["grounder"]
+            grounder = TextGrounder(g["vocabulary"], g["channels"], g["embed_dim"], g["input_size"])
+            grounder.load_state_dict(g["state"])
+            grounder.eval()
     return segmenter.eval(), grounder

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from semstruct.io.checkpoint import load_checkpoint
 from semstruct.models.view_classifier import unit_images
 
 __all__ = ["OpenClipScorer", "LpipsDistance", "LPIPS_NETS"]
@@ -144,7 +145,7 @@ class LpipsDistance:
         except ImportError as err:
             raise ImportError("LpipsDistance needs the 'lpips' package (pip install lpips), which is not installed") from err
         self.model = lpips.LPIPS(net=net, pretrained=True, pnet_rand=True, verbose=False).to(device)
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = load_checkpoint(path, f"torchvision {net} state dict")
         self.model.net.load_state_dict(_to_lpips_slices(state, self.model.net), strict=True)
         self.model.eval()
         self.device = device

@@ -37,6 +37,7 @@ import torch
 import torch.nn.functional as F
 from PIL import Image
 
+from semstruct.io.checkpoint import checkpoint_contents, load_checkpoint
 from semstruct.models.part_segmenter import TextGrounder, _check_images, prepare_prompts
 
 __all__ = ["SAM_MODEL_TYPES", "import_segment_anything", "load_sam", "SamSegmenter", "preprocess_shape"]
@@ -75,8 +76,8 @@ def load_sam(checkpoint, model_type: str = "vit_b"):
     """A SAM of ``model_type`` with the weights of the local state-dict file ``checkpoint``, in eval mode on the CPU.
 
     The architecture comes from ``segment_anything.build_sam.sam_model_registry`` (built
-    without weights), then ``torch.load(checkpoint, map_location="cpu", weights_only=True)``
-    is loaded into it strictly.
+    without weights), then the file, read by :func:`semstruct.io.checkpoint.load_checkpoint`
+    (``torch.load(..., weights_only=True)``), is loaded into it strictly.
 
     Raises
     ------
@@ -91,11 +92,10 @@ def load_sam(checkpoint, model_type: str = "vit_b"):
     if model_type not in SAM_MODEL_TYPES:
         raise ValueError(f"model_type must be one of {SAM_MODEL_TYPES}, got {model_type!r}")
     sam = import_segment_anything("build_sam").sam_model_registry[model_type](checkpoint=None)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+    what = f"SAM {model_type} state dict"
+    state = load_checkpoint(path, what)
+    with checkpoint_contents(path, what):
         sam.load_state_dict(state)
-    except Exception as err:
-        raise ValueError(f"{str(path)!r} is not a SAM {model_type} state dict: {err.__class__.__name__}: {str(err)[:300]}") from err
     return sam.eval()
 
 
