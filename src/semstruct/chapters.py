@@ -10,22 +10,39 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from semstruct.synth.composite_objects import parse_composite_spec
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 
 
-def _existing_file(value: str) -> str:
-    if not Path(value).is_file():
-        raise ValueError(f"file not found: {value}")
+def resolve_path(value: str, info: ValidationInfo) -> Path:
+    """``value`` as the notebooks see it: a relative path is taken from the repository root.
+
+    The root comes from the validation context (``{"root": ...}``, given by
+    :mod:`semstruct.config`); without one it is the working directory.
+    """
+    path = Path(value).expanduser()
+    root = (info.context or {}).get("root")
+    return path if path.is_absolute() or root is None else Path(root) / path
+
+
+def _where(value: str, path: Path) -> str:
+    return value if str(path) == value else f"{value} (looked for {path})"
+
+
+def _existing_file(value: str, info: ValidationInfo) -> str:
+    path = resolve_path(value, info)
+    if not path.is_file():
+        raise ValueError(f"file not found: {_where(value, path)}")
     return value
 
 
-def _existing_dir(value: str) -> str:
-    if not Path(value).is_dir():
-        raise ValueError(f"folder not found: {value}")
+def _existing_dir(value: str, info: ValidationInfo) -> str:
+    path = resolve_path(value, info)
+    if not path.is_dir():
+        raise ValueError(f"folder not found: {_where(value, path)}")
     return value
 
 
@@ -34,9 +51,13 @@ ExistingDir = Annotated[str, AfterValidator(_existing_dir)]
 
 
 class ChapterParams(BaseModel):
-    """Common base: unknown keys are errors, every chapter has a seed."""
+    """Common base: unknown keys are errors, every float is finite, every chapter has a seed.
 
-    model_config = ConfigDict(extra="forbid", strict=True)
+    ``allow_inf_nan=False`` applies to every float field of every chapter, in lists and
+    mappings too: no parameter documents infinity or NaN as a value.
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     seed: int = Field(0, ge=0, description="seed of every random draw in the chapter")
 

@@ -4,7 +4,9 @@ The file has a ``profile`` (one of :data:`PROFILES`), a ``profiles`` table of pe
 overrides, and one section per chapter. The parameters a chapter runs with are its section
 with the active profile's overrides laid on top. Everything is validated before anything
 runs: every profile's overrides of every chapter, not only the active one, so a broken
-``smoke`` table is caught on a ``default`` run too.
+``smoke`` table is caught on a ``default`` run too. A key written twice in one mapping is an
+error (YAML would keep the last silently), and relative paths are checked against the
+repository root the notebooks run in, not the shell's working directory.
 """
 
 from __future__ import annotations
@@ -24,13 +26,48 @@ class ParamsError(ValueError):
     """``params.yaml`` is malformed: the message names the key path, the value and what is allowed."""
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key repeated in one mapping, naming both lines."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        lines: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                first = lines.get(key)
+            except TypeError:  # an unhashable key: the base class reports it
+                break
+            if first is not None:
+                raise ParamsError(f"key {key!r} appears twice in one mapping: line {first} and line {line}")
+            lines[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_params_file(path: str | Path) -> dict[str, Any]:
-    """Read ``params.yaml`` into a dict, with a clear error for a missing or non-mapping file."""
+    """Read ``params.yaml`` into a dict.
+
+    Raises:
+        ParamsError: naming the file, when it is missing, not UTF-8 (with the byte
+            position), not YAML, repeats a key (with both lines) or is not a mapping.
+    """
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"{path}: parameter file not found")
+    data = path.read_bytes()
     try:
-        raw = yaml.safe_load(path.read_text())
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise ParamsError(
+            f"{path}: not UTF-8 text: byte 0x{data[err.start]:02x} at position {err.start} (line {line})"
+        ) from None
+    try:
+        raw = yaml.load(text, Loader=_UniqueKeyLoader)
+    except ParamsError as err:
+        raise ParamsError(f"{path}: {err}") from None
     except yaml.YAMLError as err:
         raise ParamsError(f"{path}: not valid YAML: {err}") from err
     if not isinstance(raw, dict):
@@ -78,16 +115,19 @@ def _check_top_level(raw: dict[str, Any]) -> None:
                 )
 
 
-def _validate_section(chapter: str, base: dict[str, Any], overrides: dict[str, Any], profile: str) -> BaseModel:
+def _validate_section(
+    chapter: str, base: dict[str, Any], overrides: dict[str, Any], profile: str, root: str | Path
+) -> BaseModel:
     """Validate one chapter section merged with one profile's overrides.
 
     Error messages name the key where the user wrote it: ``profiles.<p>.<chapter>.<key>`` when
-    the bad value came from the override table, ``<chapter>.<key>`` otherwise.
+    the bad value came from the override table, ``<chapter>.<key>`` otherwise. Relative
+    paths are checked against ``root``.
     """
     model = CHAPTERS[chapter].params_model
     merged = {**base, **overrides}
     try:
-        return model.model_validate(merged)
+        return model.model_validate(merged, context={"root": Path(root)})
     except ValidationError as err:
         first = err.errors()[0]
         loc = first["loc"]
@@ -104,8 +144,11 @@ def _validate_section(chapter: str, base: dict[str, Any], overrides: dict[str, A
         raise ParamsError(f"{key_path} = {_format_value(first.get('input'))}: {first['msg']}") from None
 
 
-def validate_params(raw: dict[str, Any]) -> str:
+def validate_params(raw: dict[str, Any], root: str | Path = ".") -> str:
     """Validate a whole parameter mapping; return the active profile.
+
+    ``root`` is the repository root the notebooks run in: relative path parameters must
+    exist below it.
 
     Raises:
         ParamsError: naming the first bad key path, its value and what is allowed.
@@ -119,29 +162,32 @@ def validate_params(raw: dict[str, Any]) -> str:
             raise ParamsError(f"{chapter} = {_format_value(base)}: must be a mapping of parameters")
         for name in PROFILES:
             overrides = (profiles.get(name) or {}).get(chapter) or {}
-            _validate_section(chapter, base, overrides, name)
+            _validate_section(chapter, base, overrides, name, root)
     return profile
 
 
-def chapter_params(raw: dict[str, Any], chapter: str, profile: str | None = None) -> tuple[str, dict[str, Any]]:
+def chapter_params(
+    raw: dict[str, Any], chapter: str, profile: str | None = None, root: str | Path = "."
+) -> tuple[str, dict[str, Any]]:
     """The validated parameters of one chapter under a profile.
 
     Args:
         raw: the parsed ``params.yaml``.
         chapter: a key of :data:`semstruct.chapters.CHAPTERS`.
         profile: overrides ``raw['profile']`` when given.
+        root: the repository root the notebook runs in; relative paths are checked there.
 
     Returns:
         ``(profile, params)`` with ``params`` a plain dict of the validated, merged values.
     """
     if chapter not in CHAPTERS:
         raise ParamsError(f"chapter {chapter!r}: unknown; allowed: {', '.join(sorted(CHAPTERS))}")
-    active = validate_params(raw)
+    active = validate_params(raw, root)
     if profile is not None:
         if profile not in PROFILES:
             raise ParamsError(f"--profile = {profile!r}: must be one of {', '.join(PROFILES)}")
         active = profile
     base = raw.get(chapter) or {}
     overrides = ((raw.get("profiles") or {}).get(active) or {}).get(chapter) or {}
-    model = _validate_section(chapter, base, overrides, active)
+    model = _validate_section(chapter, base, overrides, active, root)
     return active, model.model_dump(mode="json")

@@ -79,7 +79,7 @@ def run_chapter(
 
     root = Path(root).resolve()
     raw = load_params_file(params_file or root / "params.yaml")
-    active, params = chapter_params(raw, chapter, profile)
+    active, params = chapter_params(raw, chapter, profile, root)
     notebook_in = root / CHAPTERS[chapter].notebook
     if not notebook_in.is_file():
         raise FileNotFoundError(f"{notebook_in}: chapter notebook not found")
