@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import subprocess
+import tempfile
 from pathlib import Path
+
+import pytest
 
 
 class TouchPayload:
@@ -19,3 +25,39 @@ class TouchPayload:
 def tree(folder: Path) -> list[str]:
     """Every path under ``folder``, relative and sorted (to assert that nothing was written)."""
     return sorted(str(p.relative_to(folder)) for p in Path(folder).rglob("*"))
+
+
+def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    """``semstruct ARGS`` run by :func:`semstruct.cli.main` in this process, in ``cwd``; stdout and stderr captured."""
+    from semstruct.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    previous = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(args))
+            except SystemExit as exit_:  # argparse refuses an argument
+                code = exit_.code
+    finally:
+        os.chdir(previous)
+    return subprocess.CompletedProcess(["semstruct", *args], code, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture
+def unwritable(tmp_path):
+    """A folder no file can be created in (read-only permissions; /sys when running as root)."""
+    folder = tmp_path / "readonly"
+    folder.mkdir()
+    folder.chmod(0o555)
+    for candidate in (folder, Path("/sys")):
+        try:
+            with tempfile.TemporaryFile(dir=candidate):
+                pass
+        except OSError:
+            yield candidate
+            break
+    else:
+        pytest.skip("no unwritable folder on this machine")
+    folder.chmod(0o755)

@@ -42,7 +42,7 @@ def test_cuts_writes_json_and_plot(work):
 def test_missing_model_writes_nothing(work):
     result = run_tool("semstruct", "cuts", "take.mp4", "--model", "nowhere.pt", "--out", "missing.json", cwd=work)
     assert result.returncode == 2
-    assert "semstruct cuts: cut model not found" in result.stderr and "nowhere.pt" in result.stderr
+    assert "semstruct cuts: --model nowhere.pt: file not found" in result.stderr
     assert not (work / "missing.json").exists()
 
 

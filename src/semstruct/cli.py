@@ -5,17 +5,27 @@
     semstruct report [--root DIR]                        render reports/README.md
     semstruct synth room --out DIR [--seed S] [--frames N] [--width W] [--height H]
                                                          one generated room as a ScanNet raw export
-    semstruct cuts VIDEO [--model PATH] [--out JSON] [--plot PNG] [--snap START,END]
+    semstruct cuts VIDEO [--model PATH] [--out JSON] [--plot PNG] [--snap START,END] [--force]
                                                          where to cut in a video (§6.6, Fig. 6.9)
+
+Every input and output path and every value is checked before the work starts; outputs
+are written under temporary names and renamed at the end, so a failed command leaves
+nothing behind. ``synth room --out`` must be a new or empty folder. ``cuts`` refuses to
+overwrite an existing ``--out`` or ``--plot`` file unless given ``--force``. A bad
+argument exits 2 with one line naming it and its value; ``semstruct --debug ...`` shows
+the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import sys
 from pathlib import Path
 
 from semstruct.chapters import CHAPTERS
+from semstruct.cli_paths import UsageError, distinct_paths, input_dir, input_file, output_dir, output_file
 from semstruct.config import PROFILES, ParamsError
 
 
@@ -23,13 +33,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from semstruct.report.readme import write_readme
     from semstruct.run import ChapterFailed, run_chapter
 
+    input_dir("--root", args.root)
+    if args.params is not None:
+        input_file("--params", args.params)
     chapters = list(CHAPTERS) if args.chapter == "all" else [args.chapter]
     for chapter in chapters:
         try:
             result = run_chapter(chapter, root=args.root, profile=args.profile, params_file=args.params)
-        except (ParamsError, FileNotFoundError) as err:
-            print(f"semstruct run: {err}", file=sys.stderr)
-            return 2
         except ChapterFailed as err:
             print(f"semstruct run: {err}", file=sys.stderr)
             return 1
@@ -42,25 +52,45 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from semstruct.report.readme import write_readme
 
-    print(f"report: {write_readme(Path(args.root))}")
+    print(f"report: {write_readme(input_dir('--root', args.root))}")
     return 0
 
 
+def _integer(text: str, minimum: int, kind: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a {kind} integer, got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"must be a {kind} integer, got {text!r}")
+    return value
+
+
 def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return _integer(text, 1, "positive")
+
+
+def _seed(text: str) -> int:
+    return _integer(text, 0, "non-negative")
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
     return value
 
 
 def _cmd_synth_room(args: argparse.Namespace) -> int:
+    from semstruct.io.atomic import atomic_outputs
     from semstruct.synth.room_export import export_room
 
-    try:
-        out = export_room(args.out, seed=args.seed, n_frames=args.frames, width=args.width, height=args.height)
-    except (FileExistsError, ValueError) as err:
-        print(f"semstruct synth room: {err}", file=sys.stderr)
-        return 2
+    out = output_dir("--out", args.out)
+    with atomic_outputs(out) as (partial,):
+        export_room(partial, seed=args.seed, n_frames=args.frames, width=args.width, height=args.height)
     print(f"room written to {out} ({args.frames} frames, {args.width}x{args.height}, seed {args.seed})")
     return 0
 
@@ -75,22 +105,22 @@ def _snap_seconds(text: str) -> tuple[float, float]:
         start, end = (float(p) for p in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected START,END in seconds (e.g. 3.5,9), got {text!r}") from None
-    if not 0 <= start <= end:
-        raise argparse.ArgumentTypeError(f"need 0 <= START <= END, got {text!r}")
+    if not (math.isfinite(end) and 0 <= start <= end):
+        raise argparse.ArgumentTypeError(f"need finite 0 <= START <= END, got {text!r}")
     return start, end
 
 
 def _non_negative(text: str) -> float:
-    value = float(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}")
     return value
 
 
 def _probability(text: str) -> float:
-    value = float(text)
+    value = _finite(text)
     if not 0 <= value <= 1:
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text!r}")
     return value
 
 
@@ -105,23 +135,24 @@ def _cmd_cuts(args: argparse.Namespace) -> int:
     import json
 
     from semstruct.analysis.cut_suggestion import suggest_cuts
+    from semstruct.io.atomic import atomic_outputs
     from semstruct.models.cut_scoring import load_cut_models
 
-    try:
-        models = load_cut_models(args.model)
-        suggestion = suggest_cuts(args.video, models, threshold=args.threshold, min_gap_s=args.min_gap, snap=args.snap)
-    except (FileNotFoundError, ValueError) as err:
-        print(f"semstruct cuts: {err}", file=sys.stderr)
-        return 2
-    result = suggestion.to_json()
-    out = args.out if args.out is not None else Path(f"{Path(args.video).stem}.cuts.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
-    if args.plot is not None:
-        from semstruct.viz.cut_plots import plot_suggestion
+    video = input_file("VIDEO", args.video)
+    model = input_file("--model", args.model)
+    out = output_file("--out", args.out if args.out is not None else f"{video.stem}.cuts.json", force=args.force)
+    plot = None if args.plot is None else output_file("--plot", args.plot, force=args.force)
+    distinct_paths({"VIDEO": video, "--model": model, "--out": out, "--plot": plot})
 
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-        plot_suggestion(suggestion).savefig(args.plot, dpi=120, bbox_inches="tight")
+    models = load_cut_models(model)
+    suggestion = suggest_cuts(video, models, threshold=args.threshold, min_gap_s=args.min_gap, snap=args.snap)
+    result = suggestion.to_json()
+    with atomic_outputs(*filter(None, (out, plot))) as partial:
+        partial[0].write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+        if plot is not None:
+            from semstruct.viz.cut_plots import plot_suggestion
+
+            plot_suggestion(suggestion).savefig(partial[1], dpi=120, bbox_inches="tight")
     clip = result["candidate"]
     clip_text = "none" if clip is None else f"{clip['start_s']:.2f}-{clip['end_s']:.2f} s"
     print(
@@ -136,8 +167,16 @@ def _cmd_cuts(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: the command, the argument, the problem."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="semstruct", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="semstruct", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="execute a chapter notebook with papermill")
@@ -154,8 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     synth = sub.add_parser("synth", help="generate data in real formats")
     kinds = synth.add_subparsers(dest="kind", required=True)
     room = kinds.add_parser("room", help="a procedural room as a ScanNet raw export with its GT plane mesh")
-    room.add_argument("--out", required=True, help="scene folder to create")
-    room.add_argument("--seed", type=int, default=0)
+    room.add_argument("--out", required=True, help="scene folder to create (new, or an empty folder)")
+    room.add_argument("--seed", type=_seed, default=0)
     room.add_argument("--frames", type=_positive, default=100)
     room.add_argument("--width", type=_positive, default=640)
     room.add_argument("--height", type=_positive, default=480)
@@ -163,19 +202,56 @@ def build_parser() -> argparse.ArgumentParser:
 
     cuts = sub.add_parser("cuts", help="suggest where to cut a video with the trained start/end models (§6.6)")
     cuts.add_argument("video", help="video file (anything OpenCV decodes, e.g. mp4)")
-    cuts.add_argument("--model", type=Path, default=DEFAULT_CUT_MODEL, help=f"cut-model file (default: {DEFAULT_CUT_MODEL})")
-    cuts.add_argument("--out", type=Path, default=None, help="JSON output (default: <video stem>.cuts.json in the current directory)")
+    cuts.add_argument("--model", default=DEFAULT_CUT_MODEL, help=f"cut-model file (default: {DEFAULT_CUT_MODEL})")
+    cuts.add_argument("--out", default=None, help="JSON output (default: <video stem>.cuts.json in the current directory)")
     cuts.add_argument("--plot", type=_plot_path, default=None, help="also save the Fig. 6.9 curves figure (.png, .pdf or .svg)")
     cuts.add_argument("--snap", type=_snap_seconds, default=None, metavar="START,END", help="snap this rough selection (seconds) to the nearest candidates")
     cuts.add_argument("--min-gap", type=_non_negative, default=1.0, metavar="S", help="minimum seconds between two cut points (default: 1)")
     cuts.add_argument("--threshold", type=_probability, default=0.9, metavar="T", help="minimum score of a cut point, in [0, 1] (default: 0.9)")
+    cuts.add_argument("--force", action="store_true", help="overwrite existing --out and --plot files")
     cuts.set_defaults(func=_cmd_cuts)
     return parser
 
 
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Option strings of ``parser`` and its subcommands that take a value."""
+    options: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                options |= _value_options(child)
+        elif action.option_strings and action.nargs != 0:
+            options.update(action.option_strings)
+    return options
+
+
+def _attach_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--snap -1,3`` as ``--snap=-1,3``: argparse would read a value like ``-1,3`` as an option."""
+    options = _value_options(parser)
+    joined: list[str] = []
+    for token in argv:
+        if joined and joined[-1] in options and _NEGATIVE_VALUE.match(token):
+            joined[-1] = f"{joined[-1]}={token}"
+        else:
+            joined.append(token)
+    return joined
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.func(args)
+    """Run one command; a user error is printed as one line and exits 2 (``--debug``: its traceback)."""
+    parser = build_parser()
+    args = parser.parse_args(_attach_negative_values(parser, sys.argv[1:] if argv is None else argv))
+    try:
+        return args.func(args)
+    except (UsageError, ParamsError, OSError, ValueError) as err:
+        if args.debug:
+            raise
+        command = " ".join(filter(None, ("semstruct", args.command, getattr(args, "kind", None))))
+        print(f"{command}: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

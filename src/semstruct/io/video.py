@@ -11,6 +11,7 @@ the BGR order OpenCV and PySceneDetect use stays inside this module.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -54,6 +55,9 @@ def write_mp4(path: str | Path, frames: np.ndarray, fps: float) -> Path:
 def _open_capture(path: Path) -> tuple[cv2.VideoCapture, float]:
     if not path.is_file():
         raise FileNotFoundError(f"video file not found: {path}")
+    # FFmpeg's own log lines ("moov atom not found") would precede the error below, which
+    # names the file; a level the user set is kept.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
         cap.release()

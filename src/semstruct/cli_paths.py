@@ -1,0 +1,92 @@
+"""Checks of the paths the command line is given, made before any work starts.
+
+Every check raises :class:`UsageError` naming the argument and its value, which
+:func:`semstruct.cli.main` prints as one line and exits 2 with.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["UsageError", "input_file", "input_dir", "output_file", "output_dir", "distinct_paths"]
+
+
+class UsageError(Exception):
+    """A command-line argument names a path or value the command cannot use."""
+
+    def __init__(self, argument: str, value: object, problem: str):
+        super().__init__(f"{argument} {value}: {problem}")
+
+
+def input_file(argument: str, value: str | Path) -> Path:
+    """``value`` as a readable file."""
+    path = Path(value)
+    if path.is_dir():
+        raise UsageError(argument, value, "is a folder, expected a file")
+    if not path.is_file():
+        raise UsageError(argument, value, "file not found")
+    if not os.access(path, os.R_OK):
+        raise UsageError(argument, value, "file is not readable")
+    return path
+
+
+def input_dir(argument: str, value: str | Path) -> Path:
+    """``value`` as an existing folder."""
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise UsageError(argument, value, "is a file, expected a folder")
+    if not path.is_dir():
+        raise UsageError(argument, value, "folder not found")
+    return path
+
+
+def _check_writable_parent(argument: str, value: str | Path, path: Path) -> None:
+    """The nearest existing folder above ``path`` must be a folder a file can be created in."""
+    ancestor = next(p for p in path.absolute().parents if p.exists())
+    if not ancestor.is_dir():
+        raise UsageError(argument, value, f"{ancestor} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as err:
+        raise UsageError(argument, value, f"cannot write in {ancestor} ({err.strerror or err})") from None
+
+
+def output_file(argument: str, value: str | Path, *, force: bool = False) -> Path:
+    """``value`` as a file that can be written: not a folder, not an existing file unless ``force``."""
+    path = Path(value)
+    if path.is_dir():
+        raise UsageError(argument, value, "is a folder, expected a file name")
+    if path.exists() and not force:
+        raise UsageError(argument, value, "already exists (add --force to overwrite it)")
+    _check_writable_parent(argument, value, path)
+    return path
+
+
+def output_dir(argument: str, value: str | Path) -> Path:
+    """``value`` as a folder to create: it may exist only as an empty folder."""
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise UsageError(argument, value, "is a file, expected a folder to create")
+    if path.is_dir() and any(path.iterdir()):
+        raise UsageError(argument, value, "folder exists and is not empty (remove it or choose another)")
+    _check_writable_parent(argument, value, path)
+    return path
+
+
+def distinct_paths(paths: dict[str, Path | None]) -> None:
+    """Refuse two arguments naming the same file (an output over an input, two outputs in one file).
+
+    Args:
+        paths: argument name → path (``None`` entries are skipped).
+    """
+    seen: dict[Path, str] = {}
+    for argument, path in paths.items():
+        if path is None:
+            continue
+        key = Path(os.path.realpath(path))
+        if key in seen:
+            raise UsageError(argument, path, f"is the same file as {seen[key]}")
+        seen[key] = argument
