@@ -44,6 +44,7 @@ import numpy as np
 from PIL import Image
 
 from semstruct.io.neural_rgbd import opengl_to_opencv
+from semstruct.io.rgbd_frames import open_image, valid_poses
 
 TRANSFORMS_FILE = "transforms.json"
 IMAGE_DIR = "images"
@@ -145,6 +146,14 @@ def _load(folder: Path) -> dict:
     return meta
 
 
+def _number(meta: dict, key: str, json_path: Path, default: float | None = None) -> float:
+    """``meta[key]`` as a finite float (``default`` when absent), or an error naming the key and file."""
+    value = meta.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise NerfTransformsError(f"{json_path}: key '{key}' must be a finite number, got {value!r:.80}")
+    return float(value)
+
+
 def _image_path(folder: Path, file_path: str) -> Path:
     path = folder / file_path
     if not path.suffix and not path.is_file():
@@ -163,6 +172,13 @@ def read_transforms(folder: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndar
         Camera-to-world in the OpenCV camera frame.
     K : (3, 3) float64
         OpenCV intrinsics (pixel centres at integer coordinates).
+
+    Raises
+    ------
+    NerfTransformsError
+        Naming the file and the key or frame: a missing key, an intrinsic that is not a
+        finite number, a pose that is not a finite rigid 4x4 transform, a missing or
+        unreadable image, or images of different sizes.
     """
     folder = Path(folder)
     meta = _load(folder)
@@ -176,29 +192,32 @@ def read_transforms(folder: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndar
         if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
             raise NerfTransformsError(f"{json_path}: frames[{i}].transform_matrix must be a finite 4x4 matrix")
         poses.append(matrix)
-        path = _image_path(folder, str(frame["file_path"]))
+        if not isinstance(frame["file_path"], str):
+            raise NerfTransformsError(f"{json_path}: frames[{i}].file_path must be a string, got {frame['file_path']!r:.80}")
+        path = _image_path(folder, frame["file_path"])
         if not path.is_file():
             raise NerfTransformsError(f"{json_path}: frames[{i}].file_path: image {path} not found")
-        with Image.open(path) as im:
+        with open_image(path, NerfTransformsError) as im:
             images.append(np.asarray(im.convert("RGBA" if "A" in im.getbands() else "RGB")))
         if images[-1].shape != images[0].shape:
             first = images[0].shape
             raise NerfTransformsError(f"{path}: shape {images[-1].shape} differs from the first frame's {first}")
+    valid_poses(np.stack(poses), list(range(len(poses))), json_path, NerfTransformsError)
     h, w = images[0].shape[:2]
     for key, size in (("w", w), ("h", h)):
-        if key in meta and int(meta[key]) != size:
+        if key in meta and _number(meta, key, json_path) != size:
             raise NerfTransformsError(f"{json_path}: key '{key}' is {meta[key]} but the images are {w}x{h}")
     if "fl_x" in meta:
-        fx = float(meta["fl_x"])
-        fy = float(meta.get("fl_y", fx))
+        fx = _number(meta, "fl_x", json_path)
+        fy = _number(meta, "fl_y", json_path, fx)
     elif "camera_angle_x" in meta:
-        fx = fy = w / (2.0 * np.tan(float(meta["camera_angle_x"]) / 2.0))
+        fx = fy = w / (2.0 * np.tan(_number(meta, "camera_angle_x", json_path) / 2.0))
     else:
         raise NerfTransformsError(f"{json_path}: needs key 'fl_x' or 'camera_angle_x'")
     if not (np.isfinite([fx, fy]).all() and fx > 0 and fy > 0):
         raise NerfTransformsError(f"{json_path}: focal length must be positive, got fl_x={fx}, fl_y={fy}")
-    cx = float(meta.get("cx", w / 2.0)) - 0.5
-    cy = float(meta.get("cy", h / 2.0)) - 0.5
+    cx = _number(meta, "cx", json_path, w / 2.0) - 0.5
+    cy = _number(meta, "cy", json_path, h / 2.0) - 0.5
     K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     return np.stack(images), opengl_to_opencv(np.stack(poses)), K
 

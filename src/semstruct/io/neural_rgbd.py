@@ -36,7 +36,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids, valid_poses
 
 NEURAL_RGBD_DEPTH_SCALE = 1000.0
 """Depth PNG units per metre (millimetres, ``depth_shift`` of the reference loader)."""
@@ -224,8 +224,8 @@ def read_neural_rgbd_scene(
         )
 
     width, height = image_header_size(depth_files[0], NeuralRGBDFormatError)
-    valid = np.isfinite(stored).all(axis=(1, 2))
     ids = np.arange(len(stored))
+    valid, skipped = valid_poses(stored, ids.tolist(), pose_path, NeuralRGBDFormatError)
     return NeuralRGBDScene(
         folder=folder,
         frame_ids=ids[valid].tolist(),
@@ -235,7 +235,7 @@ def read_neural_rgbd_scene(
         depth_scale=NEURAL_RGBD_DEPTH_SCALE,
         pose_file=pose_file,
         depth_folder=depth_folder,
-        skipped=ids[~valid].tolist(),
+        skipped=skipped,
         _color_files=color_files,
         _depth_files=depth_files,
     )

@@ -148,6 +148,29 @@ def write_plane_mesh_ply(
     return path
 
 
+def _check_complete(path: Path) -> dict[str, int]:
+    """The element counts the header declares; an ASCII body with fewer data lines is truncated.
+
+    Binary bodies are checked against the header by trimesh ("unexpected length").
+    """
+    data = path.read_bytes()
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise PlaneMeshFormatError(f"{path}: not a PLY file (no 'ply' ... 'end_header' header)")
+    header = data[:end].decode("ascii", errors="replace").splitlines()
+    counts = {}
+    for line in header:
+        words = line.split()
+        if len(words) == 3 and words[0] == "element" and words[1].isidentifier() and words[2].isdigit():
+            counts[words[1]] = int(words[2])
+    if any(line.split()[:2] == ["format", "ascii"] for line in header):
+        body_lines = sum(1 for line in data[end:].splitlines()[1:] if line.strip())
+        if body_lines < sum(counts.values()):
+            declared = ", ".join(f"{n} {name}" for name, n in counts.items())
+            raise PlaneMeshFormatError(f"{path}: truncated: the header declares {declared} ({sum(counts.values())} lines), the file holds {body_lines}")
+    return counts
+
+
 def read_plane_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read a plane mesh PLY with plane ids as vertex colours (PlanarRecon encoding).
 
@@ -166,17 +189,33 @@ def read_plane_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.nd
     Raises:
         FileNotFoundError: if ``path`` does not exist.
         PlaneMeshFormatError: naming the file, if it is not a readable PLY mesh with
-            faces, has no vertex colours, or has colours outside the encoding.
+            faces, is truncated, has a face index outside the vertices or a non-finite
+            vertex (naming the entry), has no vertex colours, or has colours outside the
+            encoding.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: missing file")
+    declared = _check_complete(path)
     try:
         mesh = trimesh.load(path, file_type="ply", process=False)
     except Exception as exc:  # trimesh raises many types for malformed files; all mean "not a PLY mesh"
         raise PlaneMeshFormatError(f"{path}: unreadable PLY ({exc})") from exc
     if not isinstance(mesh, trimesh.Trimesh):
         raise PlaneMeshFormatError(f"{path}: expected a PLY mesh with faces, got a {type(mesh).__name__}")
+    vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    if len(vertices) != declared.get("vertex", len(vertices)):
+        raise PlaneMeshFormatError(f"{path}: the header declares {declared['vertex']} vertices, the file holds {len(vertices)}")
+    if len(faces) == 0:
+        raise PlaneMeshFormatError(f"{path}: expected a PLY mesh with faces, found none")
+    outside = (faces < 0) | (faces >= len(vertices))
+    if outside.any():
+        face = int(np.argmax(outside.any(axis=1)))
+        raise PlaneMeshFormatError(
+            f"{path}: face {face} has vertex indices {faces[face].tolist()}, outside 0..{len(vertices) - 1}"
+        )
+    if not np.isfinite(vertices).all():
+        raise PlaneMeshFormatError(f"{path}: vertex {int(np.argmax(~np.isfinite(vertices).all(axis=1)))} has a non-finite coordinate")
     # Without per-vertex colours trimesh reports kind None (or "face"), and vertex_colors
     # would be an invented default grey.
     if mesh.visual.kind != "vertex":
@@ -185,8 +224,4 @@ def read_plane_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.nd
         ids = decode_plane_colors(mesh.visual.vertex_colors[:, :3])
     except ValueError as exc:
         raise PlaneMeshFormatError(f"{path}: {exc}") from exc
-    return (
-        np.asarray(mesh.vertices, dtype=np.float64),
-        np.asarray(mesh.faces, dtype=np.int64),
-        ids.astype(np.int64),
-    )
+    return vertices, faces, ids.astype(np.int64)

@@ -31,7 +31,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, image_header_size, list_ids, valid_poses
 
 REPLICA_DEPTH_SCALE = 6553.5
 """Depth PNG units per metre in NICE-SLAM's Replica export (``png_depth_scale``)."""
@@ -191,8 +191,8 @@ def read_replica_scene(
             f"but image_size is {image_size[0]}x{image_size[1]}; pass the scene's image_size and K"
         )
 
-    valid = np.isfinite(trajectory).all(axis=(1, 2))
     ids = np.arange(len(trajectory))
+    valid, skipped = valid_poses(trajectory, ids.tolist(), traj_path, ReplicaFormatError)
     return ReplicaScene(
         folder=folder,
         frame_ids=ids[valid].tolist(),
@@ -200,7 +200,7 @@ def read_replica_scene(
         K=K,
         image_size=image_size,
         depth_scale=float(depth_scale),
-        skipped=ids[~valid].tolist(),
+        skipped=skipped,
         _color_files=color_files,
         _depth_files=depth_files,
     )

@@ -14,10 +14,14 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-__all__ = ["RGBDFrames", "DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "depth_to_png", "frame_files", "frame_path", "list_ids"]
+__all__ = [
+    "RGBDFrames", "DEPTH_MODES", "open_image", "image_header_size", "read_rgb", "read_depth", "depth_to_png",
+    "frame_files", "frame_path", "list_ids", "valid_poses",
+]
 
 DEPTH_MODES = ("I;16", "I;16L", "I;16B")
 _MAX_LISTED = 10
+_RIGID_TOLERANCE = 1e-3
 
 
 def open_image(path: Path, error: type[ValueError]) -> Image.Image:
@@ -117,6 +121,43 @@ def list_ids(ids: set[int]) -> str:
     ordered = sorted(ids)
     text = ", ".join(map(str, ordered[:_MAX_LISTED]))
     return text if len(ordered) <= _MAX_LISTED else f"{text}, ... ({len(ordered)} in total)"
+
+
+def valid_poses(poses: np.ndarray, frame_ids: list[int], source: Path, error: type[ValueError]) -> tuple[np.ndarray, list[int]]:
+    """Split camera-to-world poses into the usable ones and those of lost tracking.
+
+    A pose holding a non-finite value marks lost tracking (ScanNet's ``-inf``, Neural
+    RGB-D's ``nan``) and its frame is skipped, as the reference loaders do. A finite pose
+    must be a rigid transform: a rotation block with orthonormal rows and determinant +1
+    and a last row ``0 0 0 1`` (within 1e-3); anything else, an all-zero matrix say, is
+    an error, as is a scene where no frame is left.
+
+    Args:
+        poses: (N, 4, 4) matrices in ``frame_ids`` order.
+        frame_ids: the frame id of each pose.
+        source: the file (or folder) the poses came from, for messages.
+        error: the layout's format error.
+
+    Returns:
+        ``(valid, skipped)``: a boolean mask over the N poses and the skipped frame ids.
+    """
+    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+    finite = np.isfinite(poses).all(axis=(1, 2))
+    rotations = poses[:, :3, :3]
+    gram_error = np.abs(rotations @ rotations.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    bottom_error = np.abs(poses[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0)
+    with np.errstate(invalid="ignore"):
+        rigid = (gram_error <= _RIGID_TOLERANCE) & (bottom_error <= _RIGID_TOLERANCE) & (np.linalg.det(rotations) > 0)
+    bad = finite & ~rigid
+    if bad.any():
+        first = int(np.argmax(bad))
+        raise error(
+            f"{source}: pose of frame {frame_ids[first]} is not a rigid camera-to-world transform "
+            f"(rotation rows off orthonormal by {gram_error[first]:.3g}, last row {(poses[first, 3] + 0.0).tolist()})"
+        )
+    if not finite.any():
+        raise error(f"{source}: no frame has a valid pose (all {len(poses)} are non-finite: lost tracking)")
+    return finite, [frame_id for frame_id, ok in zip(frame_ids, finite) if not ok]
 
 
 class RGBDFrames:

@@ -26,7 +26,7 @@ from typing import ClassVar
 import numpy as np
 from PIL import Image
 
-from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, list_ids
+from semstruct.io.rgbd_frames import RGBDFrames, depth_to_png, frame_files, list_ids, valid_poses
 
 DEPTH_SHIFT = 1000.0
 """Depth PNG units per metre in the ScanNet raw export (millimetres)."""
@@ -108,8 +108,9 @@ def read_scannet_scene(folder: str | Path) -> ScanNetScene:
             file is missing.
         ScanNetFormatError: naming the file, if a pose or intrinsic is not 4x4 numbers
             (with the shape found), an intrinsic is not finite, the frame ids of
-            ``color/``, ``depth/`` and ``pose/`` differ (with the ids missing where), or
-            the scene has no frames.
+            ``color/``, ``depth/`` and ``pose/`` differ (with the ids missing where), a
+            finite pose is not a rigid transform (naming its frame), or the scene has no
+            frames or no frame with a finite pose.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -134,18 +135,13 @@ def read_scannet_scene(folder: str | Path) -> ScanNetScene:
     if gaps:
         raise ScanNetFormatError(f"{folder}: mismatched frames: " + "; ".join(gaps))
 
-    frame_ids, poses, skipped = [], [], []
-    for frame_id in sorted(all_ids):
-        pose = _read_matrix4(files["pose"][frame_id])
-        if np.isfinite(pose).all():
-            frame_ids.append(frame_id)
-            poses.append(pose)
-        else:
-            skipped.append(frame_id)
+    ids = sorted(all_ids)
+    poses = np.array([_read_matrix4(files["pose"][frame_id]) for frame_id in ids], dtype=np.float64)
+    valid, skipped = valid_poses(poses, ids, folder / "pose", ScanNetFormatError)
     return ScanNetScene(
         folder=folder,
-        frame_ids=frame_ids,
-        poses=np.array(poses, dtype=np.float64).reshape(-1, 4, 4),
+        frame_ids=[frame_id for frame_id, ok in zip(ids, valid) if ok],
+        poses=poses[valid],
         intrinsic_color=intrinsics["intrinsic_color"],
         intrinsic_depth=intrinsics["intrinsic_depth"],
         skipped=skipped,
