@@ -1,6 +1,8 @@
 """Hostile inputs to the PlanarRecon GT readers: no code runs from a file, nonsense is refused with the file named."""
 
+import builtins
 import pickle
+import subprocess
 
 import numpy as np
 import pytest
@@ -45,6 +47,35 @@ def test_payload_in_fragments_does_not_run(tmp_path):
     with pytest.raises(PlanarReconFormatError, match=r"fragments\.pkl.*refused global"):
         read_fragments(tmp_path)
     assert not marker.exists()
+
+
+class _Calls:
+    """Pickles to ``function(*args)``."""
+
+    def __init__(self, function, *args):
+        self.call = function, args
+
+    def __reduce__(self):
+        return self.call
+
+
+@pytest.mark.parametrize(
+    ("payload", "refused"),
+    [
+        (lambda m: _Calls(builtins.eval, f"open({str(m)!r}, 'w')"), "builtins.eval"),
+        (lambda m: _Calls(builtins.getattr, np.ndarray, "dump"), "builtins.getattr"),
+        (lambda m: _Calls(subprocess.call, ["touch", str(m)]), "subprocess.call"),
+        (lambda m: _Calls(np.save, str(m), np.zeros(1)), "numpy.save"),
+        (lambda m: _Calls(builtins.__import__, "os"), "builtins.__import__"),
+    ],
+)
+def test_every_global_outside_the_format_is_refused(tmp_path, payload, refused):
+    marker = tmp_path / "ran"
+    path = tmp_path / "fragments.pkl"
+    path.write_bytes(pickle.dumps([{"scene": payload(marker)}]))
+    with pytest.raises(UnsafePickleError, match=rf"^{path}: refused global {refused}"):
+        load_pickle(path)
+    assert not marker.exists() and not marker.with_suffix(".npy").exists()
 
 
 @pytest.mark.parametrize("protocol", [2, 3, 4, 5])

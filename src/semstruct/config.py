@@ -18,6 +18,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from semstruct.chapters import CHAPTERS
+from semstruct.io.text import read_utf8
 
 PROFILES = ("smoke", "default", "paper")
 
@@ -56,14 +57,7 @@ def load_params_file(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"{path}: parameter file not found")
-    data = path.read_bytes()
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        line = data.count(b"\n", 0, err.start) + 1
-        raise ParamsError(
-            f"{path}: not UTF-8 text: byte 0x{data[err.start]:02x} at position {err.start} (line {line})"
-        ) from None
+    text = read_utf8(path, ParamsError)
     try:
         raw = yaml.load(text, Loader=_UniqueKeyLoader)
     except ParamsError as err:

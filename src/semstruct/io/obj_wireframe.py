@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from semstruct.geometry.wireframe import Wireframe
+from semstruct.io.text import read_utf8
 
 
 class ObjWireframeError(ValueError):
@@ -54,7 +55,7 @@ def read_obj_wireframe(path: str | Path) -> Wireframe:
         FileNotFoundError: if ``path`` does not exist (the message names it).
         ObjWireframeError: naming the file and line, for a ``v`` record without 3
             numbers, a non-numeric token, an ``l`` record with fewer than two indices, or
-            an index out of range.
+            an index out of range; naming the byte, for a file that is not UTF-8.
     """
     path = Path(path)
     if not path.is_file():
@@ -62,30 +63,29 @@ def read_obj_wireframe(path: str | Path) -> Wireframe:
     vertices: list[tuple[float, float, float]] = []
     edges: list[tuple[int, int]] = []
     edge_lines: list[int] = []
-    with path.open(encoding="utf-8") as handle:
-        for line_no, line in enumerate(handle, start=1):
-            tokens = line.split("#", 1)[0].split()
-            if not tokens:
-                continue
-            where = f"{path}:{line_no}"
-            if tokens[0] == "v":
-                if len(tokens) < 4:
-                    raise ObjWireframeError(f"{where}: 'v' record needs 3 coordinates, got {len(tokens) - 1}")
-                try:
-                    xyz = tuple(float(t) for t in tokens[1:4])
-                except ValueError:
-                    raise ObjWireframeError(f"{where}: non-numeric coordinate in {' '.join(tokens[1:4])!r}") from None
-                if not np.all(np.isfinite(xyz)):
-                    raise ObjWireframeError(f"{where}: non-finite coordinate in {' '.join(tokens[1:4])!r}")
-                vertices.append(xyz)
-            elif tokens[0] == "l":
-                if len(tokens) < 3:
-                    raise ObjWireframeError(
-                        f"{where}: 'l' record needs at least 2 vertex indices, got {len(tokens) - 1}"
-                    )
-                chain = [_parse_index(t, len(vertices), where) for t in tokens[1:]]
-                edges.extend(zip(chain[:-1], chain[1:]))
-                edge_lines.extend([line_no] * (len(chain) - 1))
+    for line_no, line in enumerate(read_utf8(path, ObjWireframeError).splitlines(), start=1):
+        tokens = line.split("#", 1)[0].split()
+        if not tokens:
+            continue
+        where = f"{path}:{line_no}"
+        if tokens[0] == "v":
+            if len(tokens) < 4:
+                raise ObjWireframeError(f"{where}: 'v' record needs 3 coordinates, got {len(tokens) - 1}")
+            try:
+                xyz = tuple(float(t) for t in tokens[1:4])
+            except ValueError:
+                raise ObjWireframeError(f"{where}: non-numeric coordinate in {' '.join(tokens[1:4])!r}") from None
+            if not np.all(np.isfinite(xyz)):
+                raise ObjWireframeError(f"{where}: non-finite coordinate in {' '.join(tokens[1:4])!r}")
+            vertices.append(xyz)
+        elif tokens[0] == "l":
+            if len(tokens) < 3:
+                raise ObjWireframeError(
+                    f"{where}: 'l' record needs at least 2 vertex indices, got {len(tokens) - 1}"
+                )
+            chain = [_parse_index(t, len(vertices), where) for t in tokens[1:]]
+            edges.extend(zip(chain[:-1], chain[1:]))
+            edge_lines.extend([line_no] * (len(chain) - 1))
     for (i, j), line_no in zip(edges, edge_lines):
         if max(i, j) >= len(vertices):
             raise ObjWireframeError(
