@@ -55,3 +55,11 @@ def test_bad_params_stop_before_any_output(root, edit, names):
     result = run_cli(root, "run", "ch7_wireframes", "--root", ".")
     _assert_refused(result, *names)
     assert not (root / "reports").exists()
+
+
+@pytest.mark.parametrize("command", [["run", "ch7_wireframes"], ["report"]])
+def test_unwritable_reports_folder_is_named_before_the_run(tmp_path, command):
+    (tmp_path / "reports").write_text("a file where the reports folder belongs")
+    result = run_cli(tmp_path, *command, "--root", ".")
+    _assert_refused(result, "--root", "reports is a file, not a folder")
+    assert (tmp_path / "reports").read_text().startswith("a file")

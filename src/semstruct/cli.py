@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from semstruct.chapters import CHAPTERS
-from semstruct.cli_paths import UsageError, distinct_paths, input_dir, input_file, output_dir, output_file
+from semstruct.cli_paths import UsageError, distinct_paths, input_dir, input_file, output_dir, output_file, writable_dir
 from semstruct.config import PROFILES, ParamsError
 
 
@@ -33,9 +33,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from semstruct.report.readme import write_readme
     from semstruct.run import ChapterFailed, run_chapter
 
-    input_dir("--root", args.root)
+    root = input_dir("--root", args.root)
     if args.params is not None:
         input_file("--params", args.params)
+    writable_dir("--root", args.root, root / "reports")
     chapters = list(CHAPTERS) if args.chapter == "all" else [args.chapter]
     for chapter in chapters:
         try:
@@ -52,7 +53,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from semstruct.report.readme import write_readme
 
-    print(f"report: {write_readme(input_dir('--root', args.root))}")
+    root = input_dir("--root", args.root)
+    writable_dir("--root", args.root, root / "reports")
+    print(f"report: {write_readme(root)}")
     return 0
 
 

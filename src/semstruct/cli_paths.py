@@ -10,7 +10,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["UsageError", "input_file", "input_dir", "output_file", "output_dir", "distinct_paths"]
+__all__ = ["UsageError", "input_file", "input_dir", "output_file", "output_dir", "writable_dir", "distinct_paths"]
 
 
 class UsageError(Exception):
@@ -42,16 +42,17 @@ def input_dir(argument: str, value: str | Path) -> Path:
     return path
 
 
-def _check_writable_parent(argument: str, value: str | Path, path: Path) -> None:
-    """The nearest existing folder above ``path`` must be a folder a file can be created in."""
-    ancestor = next(p for p in path.absolute().parents if p.exists())
-    if not ancestor.is_dir():
-        raise UsageError(argument, value, f"{ancestor} is a file, not a folder")
+def _check_writable(argument: str, value: str | Path, folder: Path) -> None:
+    """``folder``, or the nearest existing folder above it, must be a folder a file can be created in."""
+    folder = folder.absolute()
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir():
+        raise UsageError(argument, value, f"{existing} is a file, not a folder")
     try:
-        with tempfile.TemporaryFile(dir=ancestor):
+        with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as err:
-        raise UsageError(argument, value, f"cannot write in {ancestor} ({err.strerror or err})") from None
+        raise UsageError(argument, value, f"cannot write in {existing} ({err.strerror or err})") from None
 
 
 def output_file(argument: str, value: str | Path, *, force: bool = False) -> Path:
@@ -61,7 +62,7 @@ def output_file(argument: str, value: str | Path, *, force: bool = False) -> Pat
         raise UsageError(argument, value, "is a folder, expected a file name")
     if path.exists() and not force:
         raise UsageError(argument, value, "already exists (add --force to overwrite it)")
-    _check_writable_parent(argument, value, path)
+    _check_writable(argument, value, path.parent)
     return path
 
 
@@ -72,8 +73,14 @@ def output_dir(argument: str, value: str | Path) -> Path:
         raise UsageError(argument, value, "is a file, expected a folder to create")
     if path.is_dir() and any(path.iterdir()):
         raise UsageError(argument, value, "folder exists and is not empty (remove it or choose another)")
-    _check_writable_parent(argument, value, path)
+    _check_writable(argument, value, path.parent)
     return path
+
+
+def writable_dir(argument: str, value: str | Path, folder: Path) -> Path:
+    """``folder`` (derived from the argument's ``value``) can hold new files, or be created."""
+    _check_writable(argument, value, folder)
+    return folder
 
 
 def distinct_paths(paths: dict[str, Path | None]) -> None:

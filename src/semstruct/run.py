@@ -22,6 +22,7 @@ from typing import Any
 from semstruct import __version__
 from semstruct.chapters import CHAPTERS
 from semstruct.config import chapter_params, load_params_file
+from semstruct.io.atomic import atomic_outputs
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
@@ -120,5 +121,7 @@ def run_chapter(
         "python": sys.version.split()[0],
         "params": params,
     }
-    (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    # run.json marks the run complete, so it must never exist half-written.
+    with atomic_outputs(out / "run.json") as (partial,):
+        partial.write_text(json.dumps(record, indent=2) + "\n")
     return RunResult(chapter, active, notebook_out, seconds)

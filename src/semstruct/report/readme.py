@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from semstruct.chapters import CHAPTERS
+from semstruct.io.atomic import atomic_outputs
 from semstruct.report.claims import Claim, read_claims
 
 
@@ -80,9 +81,10 @@ def render_readme(root: Path) -> str:
 
 
 def write_readme(root: str | Path = ".") -> Path:
-    """Write ``<root>/reports/README.md`` and return its path."""
+    """Write ``<root>/reports/README.md`` (whole or not at all) and return its path."""
     root = Path(root)
     path = root / "reports" / "README.md"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(render_readme(root))
+    text = render_readme(root)
+    with atomic_outputs(path) as (partial,):
+        partial.write_text(text)
     return path
