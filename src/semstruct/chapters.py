@@ -17,13 +17,13 @@ from semstruct.synth.composite_objects import parse_composite_spec
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 
 
-def resolve_path(value: str, info: ValidationInfo) -> Path:
+def _resolve(value: str, info: ValidationInfo) -> Path:
     """``value`` as the notebooks see it: a relative path is taken from the repository root.
 
     The root comes from the validation context (``{"root": ...}``, given by
     :mod:`semstruct.config`); without one it is the working directory.
     """
-    path = Path(value).expanduser()
+    path = Path(value)
     root = (info.context or {}).get("root")
     return path if path.is_absolute() or root is None else Path(root) / path
 
@@ -33,14 +33,14 @@ def _where(value: str, path: Path) -> str:
 
 
 def _existing_file(value: str, info: ValidationInfo) -> str:
-    path = resolve_path(value, info)
+    path = _resolve(value, info)
     if not path.is_file():
         raise ValueError(f"file not found: {_where(value, path)}")
     return value
 
 
 def _existing_dir(value: str, info: ValidationInfo) -> str:
-    path = resolve_path(value, info)
+    path = _resolve(value, info)
     if not path.is_dir():
         raise ValueError(f"folder not found: {_where(value, path)}")
     return value

@@ -9,6 +9,7 @@ resolves exactly those globals and refuses every other one before it is called.
 
 from __future__ import annotations
 
+import builtins
 import codecs
 import io
 import pickle
@@ -41,7 +42,7 @@ class RestrictedUnpickler(pickle.Unpickler):
 
     def find_class(self, module: str, name: str) -> Any:
         if module in ("builtins", "__builtin__") and name in _BUILTINS:
-            return getattr(__import__("builtins"), name)
+            return getattr(builtins, name)
         if module == "_codecs" and name == "encode":  # protocol 2 stores bytes as encode(str, "latin1")
             return codecs.encode
         if module == "numpy" and name in ("ndarray", "dtype"):
