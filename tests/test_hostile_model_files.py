@@ -118,6 +118,10 @@ def test_missing_file_is_named(tmp_path, loader):
         ({"format": "semstruct-diffusion-1"}, "is not a semstruct diffusion model file: it lacks the entry 'vocabulary'"),
         ({"format": "semstruct-diffusion-1", "vocabulary": ["a"], "max_length": 4, "unet_config": {"nonsense": 1}}, "is not a semstruct diffusion model file: its contents do not fit"),
         ({"format": "other"}, "expected format 'semstruct-diffusion-1', found 'other'"),
+        (
+            {"format": "semstruct-diffusion-1", "vocabulary": ["a"], "max_length": 4, "unet_config": {}, "text_layers": -1, "text_heads": 0},
+            "is not a semstruct diffusion model file: its contents do not fit",
+        ),
     ],
 )
 def test_diffusion_model_with_missing_or_wrong_entries(tmp_path, blob, message):

@@ -67,14 +67,14 @@ def load_checkpoint(path: str | Path, what: str, *, fmt: str | None = None, keys
 def checkpoint_contents(path: str | Path, what: str) -> Iterator[None]:
     """Build models from a loaded file: a missing entry or weights that do not fit become a :class:`CheckpointError`.
 
-    ``KeyError`` (an entry the file lacks), ``TypeError`` (a configuration of the wrong
-    fields) and ``RuntimeError`` (``load_state_dict`` of mismatched weights) raised inside
-    the block are re-raised naming ``path`` and ``what``.
+    ``KeyError`` (an entry the file lacks), ``TypeError`` or ``ValueError`` (a
+    configuration of the wrong fields or values) and ``RuntimeError`` (``load_state_dict``
+    of mismatched weights) raised inside the block are re-raised naming ``path`` and ``what``.
     """
     try:
         yield
     except KeyError as err:
         raise CheckpointError(f"{path} is not a {what}: it lacks the entry {err.args[0]!r}") from None
-    except (TypeError, RuntimeError) as err:
+    except (TypeError, ValueError, RuntimeError) as err:
         detail = " ".join(str(err).split())[:300]
         raise CheckpointError(f"{path} is not a {what}: its contents do not fit ({type(err).__name__}: {detail})") from None
