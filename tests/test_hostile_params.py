@@ -38,6 +38,7 @@ def test_every_float_parameter_must_be_finite(raw, chapter, key, value):
         (lambda r: r["ch7_wireframes"].update(severities=[0.5, math.nan]), "ch7_wireframes.severities[1] = nan"),
         (lambda r: r["ch3_planarnerf"].update(ablation_tau_dist=[math.inf]), "ch3_planarnerf.ablation_tau_dist[0] = inf"),
         (lambda r: r["ch6_cuts"].update(clip_seconds=[4.0, math.inf]), "ch6_cuts.clip_seconds[1] = inf"),
+        (lambda r: r["ch3_planarnerf"]["ablation_fitter"].update(epsilon=[math.inf]), "ch3_planarnerf.ablation_fitter.epsilon[0] = inf: Input should be a finite number"),
         (lambda r: r["profiles"]["smoke"].setdefault("ch7_wireframes", {}).update(iou_radius=math.inf), "profiles.smoke.ch7_wireframes.iou_radius = inf"),
     ],
 )

@@ -109,6 +109,27 @@ def _check_top_level(raw: dict[str, Any]) -> None:
                 )
 
 
+_UNION_MEMBERS = {"int", "float", "str", "bool"}
+
+
+def _first_error(errors: list[dict[str, Any]]) -> dict[str, Any]:
+    """The error to report; for a value no member of a scalar union (``int | float``) accepts, the telling one.
+
+    Pydantic reports one error per member, tagged by the member's type in the last ``loc``
+    part (``epsilon[0].int``, ``epsilon[0].float``): the message comes from the member that
+    got furthest (not a type mismatch) and the tag is dropped from the key path.
+    """
+    first = errors[0]
+    loc = first["loc"]
+    if not loc:
+        return first
+    members = [e for e in errors if len(e["loc"]) == len(loc) and e["loc"][:-1] == loc[:-1] and e["loc"][-1] in _UNION_MEMBERS]
+    if len(members) < 2:
+        return first
+    telling = next((e for e in members if not e["type"].endswith("_type")), first)
+    return {**telling, "loc": loc[:-1]}
+
+
 def _validate_section(
     chapter: str, base: dict[str, Any], overrides: dict[str, Any], profile: str, root: str | Path
 ) -> BaseModel:
@@ -123,7 +144,7 @@ def _validate_section(
     try:
         return model.model_validate(merged, context={"root": Path(root)})
     except ValidationError as err:
-        first = err.errors()[0]
+        first = _first_error(err.errors())
         loc = first["loc"]
         top = str(loc[0]) if loc else ""
         prefix = f"profiles.{profile}.{chapter}" if top in overrides else chapter
