@@ -20,6 +20,11 @@ import numpy as np
 
 __all__ = ["write_mp4", "read_video", "detect_cuts"]
 
+# OpenCV reads the FFmpeg log level when its FFmpeg backend first opens a file (reading or
+# writing). FFmpeg's own lines ("moov atom not found") would precede the errors here, which
+# name the file; a level the user set is kept.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 
 def _check_frames(frames: np.ndarray) -> np.ndarray:
     frames = np.asarray(frames)
@@ -55,9 +60,6 @@ def write_mp4(path: str | Path, frames: np.ndarray, fps: float) -> Path:
 def _open_capture(path: Path) -> tuple[cv2.VideoCapture, float]:
     if not path.is_file():
         raise FileNotFoundError(f"video file not found: {path}")
-    # FFmpeg's own log lines ("moov atom not found") would precede the error below, which
-    # names the file; a level the user set is kept.
-    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
         cap.release()
