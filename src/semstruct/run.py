@@ -22,6 +22,7 @@ from typing import Any
 from semstruct import __version__
 from semstruct.chapters import CHAPTERS
 from semstruct.config import chapter_params, load_params_file
+from semstruct.io.atomic import atomic_outputs
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
@@ -79,7 +80,7 @@ def run_chapter(
 
     root = Path(root).resolve()
     raw = load_params_file(params_file or root / "params.yaml")
-    active, params = chapter_params(raw, chapter, profile)
+    active, params = chapter_params(raw, chapter, profile, root)
     notebook_in = root / CHAPTERS[chapter].notebook
     if not notebook_in.is_file():
         raise FileNotFoundError(f"{notebook_in}: chapter notebook not found")
@@ -120,5 +121,7 @@ def run_chapter(
         "python": sys.version.split()[0],
         "params": params,
     }
-    (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    # run.json marks the run complete, so it must never exist half-written.
+    with atomic_outputs(out / "run.json") as (partial,):
+        partial.write_text(json.dumps(record, indent=2) + "\n")
     return RunResult(chapter, active, notebook_out, seconds)

@@ -11,6 +11,7 @@ the BGR order OpenCV and PySceneDetect use stays inside this module.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -18,6 +19,11 @@ import cv2
 import numpy as np
 
 __all__ = ["write_mp4", "read_video", "detect_cuts"]
+
+# OpenCV reads the FFmpeg log level when its FFmpeg backend first opens a file (reading or
+# writing). FFmpeg's own lines ("moov atom not found") would precede the errors here, which
+# name the file; a level the user set is kept.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 
 def _check_frames(frames: np.ndarray) -> np.ndarray:
