@@ -45,6 +45,15 @@ def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(["semstruct", *args], code, out.getvalue(), err.getvalue())
 
 
+def assert_refused(result: subprocess.CompletedProcess, *names) -> None:
+    """A user error: exit 2 and one line on stderr, no traceback, naming every one of ``names``."""
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    for name in names:
+        assert str(name) in lines[0], (name, lines[0])
+
+
 @pytest.fixture
 def unwritable(tmp_path):
     """A folder no file can be created in (read-only permissions; /sys when running as root)."""

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from conftest import run_tool
-from hostile import TouchPayload, run_cli, tree, unwritable  # noqa: F401  (unwritable is a fixture)
+from hostile import TouchPayload, assert_refused, run_cli, tree, unwritable  # noqa: F401  (unwritable is a fixture)
 from semstruct.io.video import write_mp4
 from semstruct.models.cut_scoring import CutModels, save_cut_models
 from semstruct.models.cut_training import CutModel
@@ -36,17 +36,9 @@ def _cuts(inputs, cwd, *args):
     return run_cli(cwd, "cuts", str(inputs / "take.mp4"), "--model", str(inputs / "model.pt"), *args)
 
 
-def _assert_refused(result, *names):
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
-    for name in names:
-        assert str(name) in lines[0], (name, lines[0])
-
-
 def test_the_installed_command_refuses_in_one_line(inputs, tmp_path):
     result = run_tool("semstruct", "cuts", str(inputs / "take.mp4"), "--model", str(inputs / "model.pt"), "--min-gap", "inf", cwd=tmp_path)
-    _assert_refused(result, "--min-gap", "'inf'")
+    assert_refused(result, "--min-gap", "'inf'")
     assert tree(tmp_path) == []
 
 
@@ -67,7 +59,7 @@ def test_the_installed_command_refuses_in_one_line(inputs, tmp_path):
 )
 def test_bad_values_are_named_before_any_work(inputs, tmp_path, args, names):
     result = _cuts(inputs, tmp_path, "--out", "ok.json", *args)
-    _assert_refused(result, *names)
+    assert_refused(result, *names)
     assert tree(tmp_path) == []
 
 
@@ -75,7 +67,7 @@ def test_unwritable_plot_leaves_no_json(inputs, tmp_path, unwritable):
     work = tmp_path / "work"
     work.mkdir()
     result = _cuts(inputs, work, "--out", "ok.json", "--plot", f"{unwritable}/curves.png")
-    _assert_refused(result, "--plot", f"{unwritable}/curves.png", "cannot write")
+    assert_refused(result, "--plot", f"{unwritable}/curves.png", "cannot write")
     assert tree(work) == []
 
 
@@ -87,14 +79,14 @@ def test_bad_out_paths(inputs, tmp_path, unwritable, target):
     out = {"folder": "folder", "unwritable": f"{unwritable}/x.json", "under_a_file": "file.txt/x.json"}[target]
     before = tree(work)
     result = _cuts(inputs, work, "--out", out)
-    _assert_refused(result, "--out", out)
+    assert_refused(result, "--out", out)
     assert tree(work) == before and (work / "file.txt").read_text() == "keep"
 
 
 def test_existing_outputs_need_force(inputs, tmp_path):
     (tmp_path / "old.json").write_text("old")
     result = _cuts(inputs, tmp_path, "--out", "old.json", "--threshold", "0")
-    _assert_refused(result, "--out", "old.json", "--force")
+    assert_refused(result, "--out", "old.json", "--force")
     assert (tmp_path / "old.json").read_text() == "old"
     result = _cuts(inputs, tmp_path, "--out", "old.json", "--plot", "fig.png", "--threshold", "0", "--force")
     assert result.returncode == 0, result.stderr
@@ -104,9 +96,9 @@ def test_existing_outputs_need_force(inputs, tmp_path):
 
 def test_an_output_may_not_overwrite_an_input(inputs, tmp_path):
     result = _cuts(inputs, tmp_path, "--out", str(inputs / "model.pt"), "--force")
-    _assert_refused(result, "--out", "same file as --model")
+    assert_refused(result, "--out", "same file as --model")
     result = _cuts(inputs, tmp_path, "--out", "same.png", "--plot", "same.png")
-    _assert_refused(result, "--plot", "same file as --out")
+    assert_refused(result, "--plot", "same file as --out")
     assert tree(tmp_path) == []
 
 
@@ -123,7 +115,7 @@ def test_bad_model_files(inputs, tmp_path, kind):
     work = tmp_path / "work"
     work.mkdir()
     result = run_cli(work, "cuts", str(inputs / "take.mp4"), "--model", str(model))
-    _assert_refused(result, "model.pt")
+    assert_refused(result, "model.pt")
     assert "weights_only" not in result.stderr
     assert tree(work) == [] and not marker.exists()
 
@@ -138,7 +130,7 @@ def test_bad_videos(inputs, tmp_path, kind):
     work = tmp_path / "work"
     work.mkdir()
     result = run_cli(work, "cuts", str(video), "--model", str(inputs / "model.pt"))
-    _assert_refused(result, "clip.mp4")
+    assert_refused(result, "clip.mp4")
     assert tree(work) == []
 
 

@@ -2,15 +2,7 @@
 
 import pytest
 
-from hostile import run_cli, tree
-
-
-def _assert_refused(result, *names):
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
-    for name in names:
-        assert str(name) in lines[0], (name, lines[0])
+from hostile import assert_refused, run_cli, tree
 
 
 @pytest.fixture
@@ -24,12 +16,12 @@ def root(tmp_path, repo_root):
 def test_missing_or_wrong_root(tmp_path, command):
     (tmp_path / "file").write_text("")
     for root in ("nowhere", "file"):
-        _assert_refused(run_cli(tmp_path, *command, "--root", root), "--root", root)
+        assert_refused(run_cli(tmp_path, *command, "--root", root), "--root", root)
     assert tree(tmp_path) == ["file"]
 
 
 def test_missing_params_file(root):
-    _assert_refused(run_cli(root, "run", "ch7_wireframes", "--params", "none.yaml"), "--params", "none.yaml", "file not found")
+    assert_refused(run_cli(root, "run", "ch7_wireframes", "--params", "none.yaml"), "--params", "none.yaml", "file not found")
     assert tree(root) == ["params.yaml"]
 
 
@@ -53,7 +45,7 @@ def test_bad_params_stop_before_any_output(root, edit, names):
     (root / "notebooks").mkdir()
     (root / "notebooks" / "ch7_wireframes.ipynb").write_text("{}")
     result = run_cli(root, "run", "ch7_wireframes", "--root", ".")
-    _assert_refused(result, *names)
+    assert_refused(result, *names)
     assert not (root / "reports").exists()
 
 
@@ -61,5 +53,5 @@ def test_bad_params_stop_before_any_output(root, edit, names):
 def test_unwritable_reports_folder_is_named_before_the_run(tmp_path, command):
     (tmp_path / "reports").write_text("a file where the reports folder belongs")
     result = run_cli(tmp_path, *command, "--root", ".")
-    _assert_refused(result, "--root", "reports is a file, not a folder")
+    assert_refused(result, "--root", "reports is a file, not a folder")
     assert (tmp_path / "reports").read_text().startswith("a file")

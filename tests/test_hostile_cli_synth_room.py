@@ -3,17 +3,9 @@
 import pytest
 
 from conftest import run_tool
-from hostile import run_cli, tree, unwritable  # noqa: F401  (unwritable is a fixture)
+from hostile import assert_refused, run_cli, tree, unwritable  # noqa: F401  (unwritable is a fixture)
 
 SMALL = ("--frames", "2", "--width", "32", "--height", "24")
-
-
-def _assert_refused(result, *names):
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
-    for name in names:
-        assert str(name) in lines[0], (name, lines[0])
 
 
 @pytest.mark.parametrize(
@@ -29,7 +21,7 @@ def _assert_refused(result, *names):
 )
 def test_bad_values_name_the_argument(tmp_path, args, names):
     result = run_cli(tmp_path, "synth", "room", "--out", "scene", *SMALL, *args)
-    _assert_refused(result, *names)
+    assert_refused(result, *names)
     assert "_positive" not in result.stderr and tree(tmp_path) == []
 
 
@@ -41,7 +33,7 @@ def test_bad_out_paths_are_refused_before_rendering(tmp_path, unwritable, target
     out = {"file": "file.txt", "full_folder": "full", "under_a_file": "file.txt/scene", "unwritable": f"{unwritable}/scene"}[target]
     before = tree(tmp_path)
     result = run_cli(tmp_path, "synth", "room", "--out", out, *SMALL)
-    _assert_refused(result, "--out", out)
+    assert_refused(result, "--out", out)
     assert "render" not in result.stderr  # refused before any frame was rendered
     assert tree(tmp_path) == before
 
