@@ -79,7 +79,8 @@ def _load(path: Path, reader=load_npy):
     try:
         return reader(path)
     except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise PlanarReconFormatError(f"{path} is not a readable {path.suffix} file: {err}") from err
+        detail = str(err).removeprefix(f"{path}: ")  # the restricted loaders name the file already
+        raise PlanarReconFormatError(f"{path} is not a readable {path.suffix} file: {detail}") from err
 
 
 def read_planarrecon_annotation(scene_dir: str | Path) -> PlaneAnnotation:
