@@ -34,7 +34,7 @@ KERNELS ?= default avx2 native
 THREADS ?= 1 2
 test-kernels: venv
 	@set -e; for k in $(KERNELS); do for t in $(THREADS); do \
-	  echo "== ATEN_CPU_CAPABILITY=$$k, $$t torch threads"; \
+	  echo "== $$k kernels, $$t torch threads"; \
 	  if [ "$$k" = native ]; then unset ATEN_CPU_CAPABILITY; else export ATEN_CPU_CAPABILITY=$$k; fi; \
 	  OMP_NUM_THREADS=$$t python -m pytest -q -m trains -p no:cacheprovider; \
 	done; done
