@@ -4,8 +4,7 @@
 a model file is refused without running. What torch raises for a file that is not what a
 loader expects (``UnpicklingError`` with advice to turn the protection off, ``RuntimeError``
 from its zip reader, a bare ``EOFError`` or ``KeyError``, a ``KeyError`` for a missing entry
-later) says neither which file nor
-what was expected; :func:`load_checkpoint` says both.
+later) says neither which file nor what was expected; :func:`load_checkpoint` says both.
 """
 
 from __future__ import annotations

@@ -148,23 +148,30 @@ def write_plane_mesh_ply(
     return path
 
 
+_MAX_HEADER = 1 << 16  # bytes a PLY header may take
+
+
 def _check_complete(path: Path) -> dict[str, int]:
     """The element counts the header declares; an ASCII body with fewer data lines is truncated.
 
-    Binary bodies are checked against the header by trimesh ("unexpected length").
+    Binary bodies are checked against the header by trimesh ("unexpected length"), so only
+    an ASCII body is read here.
     """
-    data = path.read_bytes()
-    end = data.find(b"end_header")
-    if not data.startswith(b"ply") or end < 0:
-        raise PlaneMeshFormatError(f"{path}: not a PLY file (no 'ply' ... 'end_header' header)")
-    header = data[:end].decode("ascii", errors="replace").splitlines()
+    with path.open("rb") as stream:
+        head = stream.read(_MAX_HEADER)
+        end = head.find(b"end_header")
+        if not head.startswith(b"ply") or end < 0:
+            raise PlaneMeshFormatError(f"{path}: not a PLY file (no 'ply' ... 'end_header' in its first {_MAX_HEADER} bytes)")
+        header = head[:end].decode("ascii", errors="replace").splitlines()
+        ascii_body = any(line.split()[:2] == ["format", "ascii"] for line in header)
+        body = head[end:] + stream.read() if ascii_body else b""
     counts = {}
     for line in header:
         words = line.split()
         if len(words) == 3 and words[0] == "element" and words[1].isidentifier() and words[2].isdigit():
             counts[words[1]] = int(words[2])
-    if any(line.split()[:2] == ["format", "ascii"] for line in header):
-        body_lines = sum(1 for line in data[end:].splitlines()[1:] if line.strip())
+    if ascii_body:
+        body_lines = sum(1 for line in body.splitlines()[1:] if line.strip())
         if body_lines < sum(counts.values()):
             declared = ", ".join(f"{n} {name}" for name, n in counts.items())
             raise PlaneMeshFormatError(f"{path}: truncated: the header declares {declared} ({sum(counts.values())} lines), the file holds {body_lines}")
