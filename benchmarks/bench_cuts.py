@@ -27,15 +27,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
 from results_file import publish
-from semstruct.analysis.cut_suggestion import suggest_cuts
-from semstruct.io.video import write_mp4
-from semstruct.models.cut_features import clip_tensor, collate, optical_flow
-from semstruct.models.cut_scoring import CutModels
-from semstruct.models.cut_training import CutModel
-from semstruct.synth.clip_sampling import clip_frame_indices, clip_length
-from semstruct.synth.footage import generate_footage
+
+from semstruct.data.formats.video import write_mp4
+from semstruct.data.synth.footage import generate_footage
+from semstruct.methods.cuts.clip_sampling import clip_frame_indices, clip_length
+from semstruct.methods.cuts.features import clip_tensor, collate, optical_flow
+from semstruct.methods.cuts.scoring import CutModels
+from semstruct.methods.cuts.suggestion import suggest_cuts
+from semstruct.methods.cuts.training import CutModel
 
 FPS = 16.0
 FEATURE_FRAMES = 160  # a 10-second video

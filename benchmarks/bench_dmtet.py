@@ -2,9 +2,9 @@
 
 Run ``python benchmarks/bench_dmtet.py``; prints a table and writes
 ``benchmarks/results/dmtet.md``. For grid resolutions 16, 24 and 32 a default
-:class:`~semstruct.models.dmtet.DMTet` is initialised to a sphere of radius 0.5
-(:func:`~semstruct.models.dmtet.sphere_init`, 100 iterations), then timed (median of 7):
-:func:`~semstruct.models.dmtet.marching_tetrahedra` alone on the network's SDF and
+:class:`~semstruct.nn.dmtet.DMTet` is initialised to a sphere of radius 0.5
+(:func:`~semstruct.nn.dmtet.sphere_init`, 100 iterations), then timed (median of 7):
+:func:`~semstruct.nn.dmtet.marching_tetrahedra` alone on the network's SDF and
 deformed grid, ``DMTet.mesh()`` (networks + marching) forward, and ``DMTet.mesh()``
 forward + backward through a loss on the mesh vertices, as one step of distillation
 (Eq. 5.15) would need.
@@ -18,9 +18,9 @@ from __future__ import annotations
 import sys
 
 import torch
-
 from results_file import median_seconds, publish
-from semstruct.models.dmtet import DMTet, DMTetConfig, marching_tetrahedra, sphere_init
+
+from semstruct.nn.dmtet import DMTet, DMTetConfig, marching_tetrahedra, sphere_init
 
 RESOLUTIONS = (16, 24, 32)
 TARGET_RESOLUTION, TARGET_MS = 24, 150.0

@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/bench_ea3d.py``; prints a table and writes ``benchmarks/results/ea3d.md``.
 At the default profile's sizes (64×64 views, 24 samples per ray, the default
-:class:`~semstruct.models.ea3d.OccupancyConfig` and :class:`~semstruct.models.part_segmenter.PartSegmenter`),
+:class:`~semstruct.methods.ea3d.masks.OccupancyConfig` and :class:`~semstruct.methods.ea3d.segmenter.PartSegmenter`),
 one thread: FLOPs (``torch.utils.flop_counter``; hash-grid gathers are not counted) and
 wall time of one view's mask from each, the occupancy training step, and a DMTet
 distillation step (2 DMTets, 4 views at 64×64).
@@ -17,13 +17,13 @@ import sys
 
 import numpy as np
 import torch
-
 from results_file import publish
-from semstruct.analysis.ea3d_eval import mask_cost
-from semstruct.models.dmtet import DMTetConfig
-from semstruct.models.ea3d import OccupancyNetwork
-from semstruct.models.ea3d_distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
-from semstruct.models.part_segmenter import PartSegmenter
+
+from semstruct.methods.ea3d.distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
+from semstruct.methods.ea3d.evaluation import mask_cost
+from semstruct.methods.ea3d.masks import OccupancyNetwork
+from semstruct.methods.ea3d.segmenter import PartSegmenter
+from semstruct.nn.dmtet import DMTetConfig
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 

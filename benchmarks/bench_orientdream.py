@@ -20,14 +20,22 @@ import time
 
 import numpy as np
 import torch
-
 from results_file import median_seconds, publish
-from semstruct.models.diffusion import Condition, DiffusionTrainSettings, NoiseSchedule, train_diffusion
-from semstruct.models.diffusion_unet import ConditionalUNet, UNetConfig
-from semstruct.models.object_field import ObjectField, render_views
-from semstruct.models.orientation_encoding import OrientationEmbedding
-from semstruct.models.text_encoder import CaptionTokenizer, TextEncoder
-from semstruct.models.text_to_3d import CameraRanges, DecoupledSettings, SDSSettings, orientation_guidance, optimize_decoupled, optimize_sds, sample_cameras
+
+from semstruct.methods.orientdream.diffusion import Condition, DiffusionTrainSettings, NoiseSchedule, train_diffusion
+from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding
+from semstruct.methods.orientdream.text_to_3d import (
+    CameraRanges,
+    DecoupledSettings,
+    SDSSettings,
+    optimize_decoupled,
+    optimize_sds,
+    orientation_guidance,
+    sample_cameras,
+)
+from semstruct.methods.orientdream.unet import ConditionalUNet, UNetConfig
+from semstruct.nn.object_field import ObjectField, render_views
+from semstruct.nn.text_encoder import CaptionTokenizer, TextEncoder
 
 SIZE = 16  # ch4_orientdream.image_size of the default profile
 

@@ -21,12 +21,13 @@ from dataclasses import replace
 
 import numpy as np
 import torch
-
 from results_file import publish
-from semstruct.models.planarnerf_online import OnlineSettings, run_online
-from semstruct.models.planarnerf_tracking import TrackingSettings
-from semstruct.synth.plane_fragments import FragmentSettings, fragment_views, make_fragment_set
-from semstruct.synth.plane_views import random_room_views
+
+from semstruct.data.synth.plane_fragments import fragment_views, make_fragment_set
+from semstruct.data.synth.plane_views import random_room_views
+from semstruct.methods.planarnerf.online import OnlineSettings, run_online
+from semstruct.methods.planarnerf.tracking import TrackingSettings
+from semstruct.types.fragments import FragmentSettings
 
 TARGET_SHARE = 148 / 328
 SETTINGS = OnlineSettings(iterations_per_frame=5, rays=768, n_samples=16, psi=0.999)

@@ -31,11 +31,11 @@ import time
 
 import numpy as np
 import pyransac3d
-
-from semstruct.geometry import plane_fitting
-from semstruct.geometry.plane_fitting import FitterParams, lightweight_plane_fit
-from semstruct.metrics.segmentation import plane_segmentation_metrics
 from results_file import publish
+
+from semstruct.methods.planarnerf import plane_fitting
+from semstruct.methods.planarnerf.plane_fitting import FitterParams, lightweight_plane_fit
+from semstruct.metrics.segmentation import plane_segmentation_metrics
 
 SEED = 20240307
 N_FRAMES = 20

@@ -20,12 +20,13 @@ import sys
 import time
 
 import numpy as np
+from results_file import publish
 from skimage.metrics import variation_of_information
 from sklearn.metrics import rand_score
 
-from semstruct.metrics.geometry import geometry_metrics, voxel_down_sample
+from semstruct.geometry.plane_voxels import voxel_down_sample
+from semstruct.metrics.geometry import geometry_metrics
 from semstruct.metrics.segmentation import plane_segmentation_metrics
-from results_file import publish
 
 SEED = 20250101
 N_VERTICES = 200_000

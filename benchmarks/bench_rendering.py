@@ -10,11 +10,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from semstruct.render.raycast import default_intrinsics, render_rgbd
-from semstruct.synth.rooms import random_room
-from semstruct.synth.trajectories import walkthrough
 from results_file import publish
+
+from semstruct.data.synth.rooms import random_room
+from semstruct.data.synth.trajectories import walkthrough
+from semstruct.render.raycast import default_intrinsics, render_rgbd
 
 N_ROOMS = 3
 FRAMES = 10

@@ -6,7 +6,7 @@ Run ``python benchmarks/bench_uniplane.py``; prints a table and writes
 the default profile's sizes (80×60 images, 16 cm voxels, 48 queries); the weights matter
 through how many voxels pass the occupancy threshold and how many planes the queries keep.
 Each method runs on three rooms of four fragments; the table gives the median time per keyframe and the largest peak of
-resident memory above the start (:mod:`semstruct.analysis.resource_usage`).
+resident memory above the start (:mod:`semstruct.core.resource_usage`).
 
 Target: UniPlane (query detection + tracking) within 2× the PlanarRecon-style pipeline's
 time per keyframe, as in Table 2.1 (44 vs 40 ms); the script prints PASS/FAIL and exits
@@ -20,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
 from results_file import publish
-from semstruct.analysis.resource_usage import measure
-from semstruct.analysis.uniplane_artifacts import load_uniplane_net
-from semstruct.analysis.uniplane_methods import METHODS, ChapterModels, InferenceSettings, reconstruct
-from semstruct.models.uniplane import UniPlaneConfig, UniPlaneNet
-from semstruct.synth.plane_fragments import FragmentSettings, make_fragment_set
+
+from semstruct.core.resource_usage import measure
+from semstruct.data.synth.plane_fragments import make_fragment_set
+from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet
+from semstruct.methods.uniplane.artifacts import load_uniplane_net
+from semstruct.methods.uniplane.comparison import METHODS, ChapterModels, InferenceSettings, reconstruct
+from semstruct.types.fragments import FragmentSettings
 
 TARGET_RATIO = 2.0
 

@@ -19,11 +19,11 @@ import sys
 import time
 
 import numpy as np
-
-from semstruct.geometry.wireframe import Wireframe
-from semstruct.metrics.wireframe import edge_iou, standard_metrics
-from semstruct.synth.buildings import random_building, random_scene
 from results_file import publish
+
+from semstruct.data.synth.buildings import random_building, random_scene
+from semstruct.metrics.wireframe import edge_iou, standard_metrics
+from semstruct.types.wireframe import Wireframe
 
 SEED = 20250101
 N_BUILDINGS = 10

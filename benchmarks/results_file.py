@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from semstruct.analysis.resource_usage import median_seconds
+from semstruct.core.resource_usage import median_seconds
 
 __all__ = ["RESULTS", "median_seconds", "publish"]
 

@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 import torch
+from repo_tools import run_tool
 
-from conftest import run_tool
-from semstruct.io.video import write_mp4
-from semstruct.models.cut_scoring import CutModels, save_cut_models
-from semstruct.models.cut_training import CutModel
-from semstruct.synth.footage import generate_footage
+from semstruct.data.formats.video import write_mp4
+from semstruct.data.synth.footage import generate_footage
+from semstruct.methods.cuts.scoring import CutModels, save_cut_models
+from semstruct.methods.cuts.training import CutModel
 
 
 @pytest.fixture(scope="module")

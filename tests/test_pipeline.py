@@ -7,7 +7,7 @@ from pathlib import Path
 import nbformat
 import pytest
 import yaml
-from conftest import run_tool
+from repo_tools import run_tool
 
 def _semstruct(*args, cwd):
     return run_tool("semstruct", *args, cwd=cwd)

@@ -88,8 +88,8 @@ def _finite(text: str) -> float:
 
 
 def _cmd_synth_room(args: argparse.Namespace) -> int:
-    from semstruct.io.atomic import atomic_outputs
-    from semstruct.synth.room_export import export_room
+    from semstruct.core.atomic import atomic_outputs
+    from semstruct.data.synth.room_export import export_room
 
     out = output_dir("--out", args.out)
     with atomic_outputs(out) as (partial,):
@@ -137,9 +137,9 @@ def _plot_path(text: str) -> Path:
 def _cmd_cuts(args: argparse.Namespace) -> int:
     import json
 
-    from semstruct.analysis.cut_suggestion import suggest_cuts
-    from semstruct.io.atomic import atomic_outputs
-    from semstruct.models.cut_scoring import load_cut_models
+    from semstruct.core.atomic import atomic_outputs
+    from semstruct.methods.cuts.scoring import load_cut_models
+    from semstruct.methods.cuts.suggestion import suggest_cuts
 
     video = input_file("VIDEO", args.video)
     model = input_file("--model", args.model)
@@ -153,7 +153,7 @@ def _cmd_cuts(args: argparse.Namespace) -> int:
     with atomic_outputs(*filter(None, (out, plot))) as partial:
         partial[0].write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
         if plot is not None:
-            from semstruct.viz.cut_plots import plot_suggestion
+            from semstruct.methods.cuts.plots import plot_suggestion
 
             plot_suggestion(suggestion).savefig(partial[1], dpi=120, bbox_inches="tight")
     clip = result["candidate"]

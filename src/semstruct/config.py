@@ -18,7 +18,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from semstruct.chapters import CHAPTERS
-from semstruct.io.text import read_utf8
+from semstruct.core.text import read_utf8
 
 PROFILES = ("smoke", "default", "paper")
 

@@ -22,7 +22,7 @@ from typing import Any
 from semstruct import __version__
 from semstruct.chapters import CHAPTERS
 from semstruct.config import chapter_params, load_params_file
-from semstruct.io.atomic import atomic_outputs
+from semstruct.core.atomic import atomic_outputs
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")

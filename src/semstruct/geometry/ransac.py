@@ -185,7 +185,7 @@ def sequential_ransac(
     threshold (used here when ``normals`` are given). Those were chosen for dense
     reconstructed meshes of whole ScanNet scenes; sparse or small point sets need a
     smaller ``threshold`` and ``min_inliers``. PlanarRecon's TSDF-occupancy connectivity
-    check is not part of this baseline (see :func:`semstruct.geometry.plane_fitting.
+    check is not part of this baseline (see :func:`semstruct.methods.planarnerf.plane_fitting.
     lightweight_plane_fit` for a connectivity-aware detector).
 
     Parameters

@@ -21,47 +21,9 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-__all__ = ["voxel_down_sample", "geometry_metrics", "mesh_geometry_metrics"]
+from semstruct.geometry.plane_voxels import voxel_down_sample
 
-
-def voxel_down_sample(points: np.ndarray, voxel_size: float) -> np.ndarray:
-    """Replace the points of every occupied voxel by their mean, as Open3D's
-    ``PointCloud.voxel_down_sample``.
-
-    Parameters
-    ----------
-    points : (N, 3) float array
-    voxel_size : float
-        Edge length of the cubic voxels, > 0.
-
-    Returns
-    -------
-    (M, 3) float64 array, M ≤ N, one point per occupied voxel, ordered by voxel index
-    (Open3D's order is that of a hash map; the metrics do not depend on order).
-
-    Notes
-    -----
-    Open3D anchors the grid at ``points.min(0) - voxel_size / 2``, not at the origin, so
-    voxel ``k`` along an axis covers ``[min - s/2 + k s, min - s/2 + (k+1) s)``; the same
-    anchor is used here so that the same cloud gives the same down-sampled points.
-    """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if voxel_size <= 0:
-        raise ValueError(f"voxel_size must be > 0, got {voxel_size}")
-    if len(points) == 0:
-        return points
-    origin = points.min(axis=0) - 0.5 * voxel_size
-    cells = np.floor((points - origin) / voxel_size).astype(np.int64)
-    dims = cells.max(axis=0) + 1
-    if np.prod(dims.astype(np.float64)) < 2**62:
-        # One int64 key per cell: a 1-D unique is several times faster than unique(axis=0).
-        keys = np.ravel_multi_index(cells.T, dims)
-        _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    sums = np.stack([np.bincount(inverse, weights=points[:, k], minlength=len(counts)) for k in range(3)], axis=1)
-    return sums / counts[:, None]
+__all__ = ["geometry_metrics", "mesh_geometry_metrics"]
 
 
 def geometry_metrics(

@@ -2,7 +2,7 @@
 
 The formulas are those of the cited metrics; the networks that supply features are
 whatever the caller passes. In this repository those are the in-domain stand-ins of
-:mod:`semstruct.models.view_classifier` (penultimate features and category probabilities
+:mod:`semstruct.nn.view_classifier` (penultimate features and category probabilities
 in place of Inception-v3's pool3 features and logits, convolutional stages in place of
 AlexNet's), so values are comparable between methods evaluated with the same network,
 never with the dissertation's numbers (Tables 4.1 and 4.4).
@@ -20,7 +20,7 @@ __all__ = ["frechet_distance", "inception_score", "perceptual_distance", "adjace
 
 FeaturesFn = Callable[[torch.Tensor], Sequence[torch.Tensor]]
 """Images ``(B, 3, H, W)`` in ``[0, 1]`` → feature maps ``[(B, C_l, H_l, W_l)]``, e.g.
-:meth:`semstruct.models.view_classifier.ViewClassifier.conv_features`."""
+:meth:`semstruct.nn.view_classifier.ViewClassifier.conv_features`."""
 
 
 def _features_2d(feats, name: str) -> np.ndarray:
@@ -45,7 +45,7 @@ def frechet_distance(feats_a, feats_b, eps: float = 1e-6) -> float:
     ----------
     feats_a : (N_a, D)
     feats_b : (N_b, D)
-        E.g. :func:`~semstruct.models.view_classifier.predict_views` ``"features"`` of
+        E.g. :func:`~semstruct.nn.view_classifier.predict_views` ``"features"`` of
         real and generated images.
     eps : float
         Diagonal offset of the fallback.
@@ -79,7 +79,7 @@ def inception_score(class_probs, splits: int = 10) -> tuple[float, float]:
     ----------
     class_probs : (N, K)
         Rows are class distributions (non-negative, summing to 1), e.g. the
-        ``"category_probs"`` of :func:`~semstruct.models.view_classifier.predict_views`.
+        ``"category_probs"`` of :func:`~semstruct.nn.view_classifier.predict_views`.
     splits : int
         ``1 ≤ splits ≤ N`` (10 in the reference implementation).
 

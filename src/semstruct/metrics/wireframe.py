@@ -18,9 +18,9 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from semstruct.geometry.wireframe import Wireframe, canonical_edges
 from semstruct.metrics.wireframe_input import _check_wireframe
 from semstruct.metrics.wireframe_iou import IOU_METHODS, edge_iou, edge_prism_meshes
+from semstruct.types.wireframe import Wireframe, canonical_edges
 
 __all__ = [
     "wed",

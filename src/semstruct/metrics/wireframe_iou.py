@@ -23,8 +23,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from semstruct.geometry.wireframe import canonical_edges
 from semstruct.metrics.wireframe_input import _check_wireframe
+from semstruct.types.wireframe import canonical_edges
 
 __all__ = ["edge_iou", "edge_prism_meshes", "IOU_METHODS"]
 

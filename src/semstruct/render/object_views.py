@@ -1,11 +1,11 @@
-"""Orbit cameras around a :class:`~semstruct.synth.objects.ProceduralObject` and its ray-cast views.
+"""Orbit cameras around a :class:`~semstruct.types.procedural_object.ProceduralObject` and its ray-cast views.
 
 The multi-view object data of Ch. 4 (§4.3.1's orientation-conditioned training views, the
 MVImgNet stand-in): cameras on a sphere around the origin looking at the object, azimuth
 all round and elevation −10°…60° by default.
 
 Orbit convention: azimuth 0 puts the camera on the +y axis, in front of the object
-(objects face +y, :mod:`semstruct.synth.objects`); azimuth grows counter-clockwise seen
+(objects face +y, :mod:`semstruct.data.synth.objects`); azimuth grows counter-clockwise seen
 from above (+z), so azimuth 90 is the object's left side (−x) and 180 its back; elevation
 is the angle above the ``z = 0`` plane. Poses are 4×4 camera-to-world in the OpenCV camera
 frame (x right, y down, z forward) with the world +z up in the image, as in
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from semstruct.render.raycast import cast_pixels
-from semstruct.synth.objects import ProceduralObject
+from semstruct.types.procedural_object import ProceduralObject
 
 DEFAULT_DISTANCE = 2.5
 """Camera distance from the origin: the unit sphere fills ~80 % of the view of

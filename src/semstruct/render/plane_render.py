@@ -3,7 +3,7 @@
 UniPlane refines its reconstructed planes "with a rendering loss with respect to input
 images" and models floors, walls and desks "as surfaces with height fields" (§2.1,
 §2.4.3). This module is that surface model: each plane ``k`` of a
-:class:`~semstruct.geometry.plane_sets.PlaneSet` becomes a square chart of ``R × R`` texels
+:class:`~semstruct.types.plane_set.PlaneSet` becomes a square chart of ``R × R`` texels
 in an orthonormal in-plane frame ``(o_k, u_k, v_k)`` with a support mask (where the plane
 exists), an RGB texture and a height map along the normal. Texel ``(i, j)`` (row ``i``
 along ``v``, column ``j`` along ``u``) covers the in-plane square
@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from scipy import ndimage
 
-from semstruct.geometry.plane_sets import PlaneSet
+from semstruct.types.plane_set import PlaneSet
 
 __all__ = [
     "TexturedPlanes",

@@ -1,4 +1,4 @@
-"""RGB-D rendering of a :class:`~semstruct.synth.rooms.PlaneScene` by CPU ray casting.
+"""RGB-D rendering of a :class:`~semstruct.types.plane_scene.PlaneScene` by CPU ray casting.
 
 Produces ScanNet-style frames (colour, z-depth in metres, plane instance ids) for the
 synthetic stand-ins of Ch. 2, Ch. 3 and §7.1. Embree (through trimesh + embreex) finds the
@@ -15,41 +15,20 @@ frame (x right, y down, z forward). Depth is z-depth along the forward axis, 0 o
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 from tqdm.auto import tqdm
 
-from semstruct.synth.rooms import PlaneScene
+from semstruct.render.textures import procedural_color
+from semstruct.types.plane_scene import PlaneScene
+from semstruct.types.rgbd_frame import RGBDFrame
 
 #: ScanNet's depth-camera focal length at 640×480, pixels.
 SCANNET_FOCAL = 577.87
 
 _GRAZING_COS = 0.2  # |cos| of the incidence angle below which depth may drop out
 _GRAZING_DROP = 0.5  # dropout probability of such pixels
-
-
-@dataclass(frozen=True)
-class RGBDFrame:
-    """One rendered view.
-
-    Attributes
-    ----------
-    color : (H, W, 3) uint8
-        View-independent albedo from :meth:`PlaneScene.colors_at` (black on a miss).
-    depth : (H, W) float32
-        z-depth in metres, 0 where nothing is hit (or where noise dropped the reading).
-    plane_ids : (H, W) int32
-        GT plane instance of the hit face (0 = non-planar or miss).
-    face_ids : (H, W) int64
-        Index of the hit mesh face, −1 on a miss.
-    """
-
-    color: np.ndarray
-    depth: np.ndarray
-    plane_ids: np.ndarray
-    face_ids: np.ndarray
 
 
 def default_intrinsics(width: int = 640, height: int = 480) -> np.ndarray:
@@ -186,7 +165,7 @@ def render_rgbd(
     hit = np.flatnonzero(face >= 0)
     t = depth[hit]
     color = np.zeros((face.size, 3), dtype=np.uint8)
-    color[hit] = scene.colors_at(origin + t[:, None] * dirs[hit], face[hit])
+    color[hit] = procedural_color(origin + t[:, None] * dirs[hit], scene.face_material[face[hit]])
     plane_ids = np.zeros(face.size, dtype=np.int32)
     plane_ids[hit] = scene.face_plane_ids[face[hit]]
 

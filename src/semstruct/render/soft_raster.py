@@ -26,7 +26,7 @@ Only (pixel, face) pairs whose pixel lies in the face's screen bounding box expa
 over faces or pixels.
 
 Camera conventions are those of :mod:`semstruct.render.object_views` and
-:func:`semstruct.models.object_field.view_rays`: poses ``(B, 4, 4)`` camera-to-world in the
+:func:`semstruct.nn.object_field.view_rays`: poses ``(B, 4, 4)`` camera-to-world in the
 OpenCV frame (x right, y down, z forward), intrinsics ``K`` with pixel centres at integer
 coordinates (:func:`~semstruct.render.raycast.default_intrinsics`), depth is camera z.
 """

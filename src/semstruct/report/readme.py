@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from semstruct.chapters import CHAPTERS
-from semstruct.io.atomic import atomic_outputs
+from semstruct.core.atomic import atomic_outputs
 from semstruct.report.claims import Claim, read_claims
 
 

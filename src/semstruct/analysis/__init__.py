@@ -1,1 +1,0 @@
-"""Statistical analyses of results (preference models, rank statistics)."""

@@ -1,0 +1,1 @@
+"""Checks and primitives every layer may use: atomic outputs, safe loading of untrusted files, timing."""

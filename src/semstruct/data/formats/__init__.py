@@ -1,0 +1,1 @@
+"""Readers and writers of real data formats (ScanNet export, PLY, OBJ, NeRF ``transforms.json``, video …)."""

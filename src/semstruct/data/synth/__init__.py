@@ -1,0 +1,1 @@
+"""Procedural data generators: rooms and walkthroughs, objects, footage, buildings and their corruptions."""

@@ -1,0 +1,1 @@
+"""One package per method of the dissertation; each package's ``__init__`` is its public API."""

@@ -1,0 +1,348 @@
+"""Input features of the cut classifier (§6.3–§6.4.1, Fig. 6.2): RGB, optical flow, Mask R-CNN labels.
+
+Each 2-second clip is shown to the network in three ways (§6.4.1): RGB frames
+(3 × 16 × H × W, 8 fps), optical flow (2 × 16 × H × W) and per-pixel Mask R-CNN labels in
+the 81-class COCO space, which :class:`semstruct.nn.r3d.MaskProjection` projects to 3
+channels inside :class:`semstruct.methods.cuts.training.CutModel`.
+
+* :func:`optical_flow` stands in for the pretrained flow network of §6.4.1 ([211]) with
+  OpenCV's Farneback or DIS flow, the peers the project uses for flow.
+* :class:`LabelSource` adapts where the labels come from: :class:`OracleLabels` maps the
+  synthetic footage's own class maps into the COCO space; :class:`MaskRCNNLabels` wraps a
+  user-supplied instance-segmentation callable.
+* :func:`clip_tensor` cuts one clip out of per-frame arrays; :func:`collate` stacks clips
+  into a dict batch and :func:`assemble_inputs` concatenates its dense channels into a
+  :class:`ClipBatch`.
+
+Label space. The dissertation's Mask R-CNN "has 81 classes": background plus the 80 COCO
+object categories, indexed contiguously (Detectron / Matterport convention). torchvision's
+Mask R-CNN instead returns the original COCO category ids 1…90 (with 10 unused ids), which
+do not fit an 81-way projection; :func:`coco91_to_coco81` converts them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import cv2
+import numpy as np
+import torch
+
+from semstruct.data.synth.footage import CLASS_NAMES
+from semstruct.methods.cuts.clip_sampling import clip_frame_indices, clip_length
+
+__all__ = [
+    "CHANNELS",
+    "FLOW_SCALE_PX",
+    "N_COCO_CLASSES",
+    "FOOTAGE_TO_COCO81",
+    "optical_flow",
+    "coco91_to_coco81",
+    "LabelSource",
+    "OracleLabels",
+    "MaskRCNNLabels",
+    "clip_tensor",
+    "make_clip",
+    "canonical_channels",
+    "collate",
+    "ClipBatch",
+    "assemble_inputs",
+    "input_channels",
+]
+
+CHANNELS = ("rgb", "flow", "mask")
+"""Input modalities of Fig. 6.2, in the order they are concatenated."""
+
+DENSE_CHANNELS = {"rgb": 3, "flow": 2}
+"""Channels each dense modality contributes; "mask" adds 3 after :class:`MaskProjection`."""
+
+MASK_OUT_CHANNELS = 3
+"""Channels of the projected Mask R-CNN labels (§6.4.1)."""
+
+FLOW_SCALE_PX = 4.0
+"""Flow is divided by this many pixels per frame, so that typical motions of a few pixels
+at 112 × 112 and below land in about [−1, 1], the range of the RGB input."""
+
+N_COCO_CLASSES = 81
+"""Background + the 80 COCO categories, the Mask R-CNN label space of §6.4.1."""
+
+FOOTAGE_TO_COCO81 = {"background": 0, "person": 1, "dog": 17, "bag": 27, "ball": 33}
+"""Synthetic footage class → contiguous 81-class COCO index (background 0, person 1,
+dog 17, handbag 27, sports ball 33). In torchvision's 91-id list these are 0, 1, 18, 31, 37."""
+
+# COCO category ids that torchvision's 91-entry label list marks "N/A".
+_COCO91_UNUSED = (12, 26, 29, 30, 45, 66, 68, 69, 71, 83)
+_COCO91_TO_81 = np.full(91, -1, np.int64)
+_COCO91_TO_81[np.setdiff1d(np.arange(91), _COCO91_UNUSED)] = np.arange(N_COCO_CLASSES)
+
+_FOOTAGE_LUT = np.array([FOOTAGE_TO_COCO81[name] for name in CLASS_NAMES], np.int64)
+
+
+def _flow_pair(prev: np.ndarray, nxt: np.ndarray, method: str, dis: cv2.DISOpticalFlow | None) -> np.ndarray:
+    if method == "farneback":
+        # OpenCV's documented defaults for dense tracking: 3-level pyramid, 15 px window.
+        return cv2.calcOpticalFlowFarneback(prev, nxt, None, 0.5, 3, 15, 3, 5, 1.2, 0)
+    return dis.calc(prev, nxt, None)
+
+
+def optical_flow(frames: np.ndarray, *, method: str = "farneback") -> np.ndarray:
+    """Dense optical flow between consecutive frames, ``(T, H, W, 3) uint8 → (T, H, W, 2) float32``.
+
+    ``flow[t]`` is the motion from frame ``t`` to ``t + 1`` in pixels, ``(dx, dy)``, computed by
+    OpenCV on grey frames (Farneback, or DIS with the "medium" preset); it stands in for
+    the pretrained flow model of §6.4.1. The last frame has no successor and repeats the
+    previous flow, so every frame has a motion vector; a single frame gets zero flow.
+
+    Flow is taken between consecutive *source* frames, not between the frames a clip
+    samples, so a clip's flow channel measures the same per-frame motion whatever the
+    frame-rate conversion (frame rounding or the randomized conversion of §6.4.3).
+    """
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"frames must be (T, H, W, 3) uint8, got {frames.dtype} {frames.shape}")
+    if method not in ("farneback", "dis"):
+        raise ValueError(f"method must be 'farneback' or 'dis', got {method!r}")
+    n, h, w, _ = frames.shape
+    flow = np.zeros((n, h, w, 2), np.float32)
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM) if method == "dis" else None
+    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+    for t in range(n - 1):
+        flow[t] = _flow_pair(grey[t], grey[t + 1], method, dis)
+    if n > 1:
+        flow[-1] = flow[-2]
+    return flow
+
+
+def coco91_to_coco81(labels: np.ndarray) -> np.ndarray:
+    """Map torchvision COCO category ids (0…90) to the contiguous 81-class index space.
+
+    Raises ``ValueError`` for ids outside 0…90 or on torchvision's unused ("N/A") ids.
+    """
+    labels = np.asarray(labels, np.int64)
+    if labels.size and (labels.min() < 0 or labels.max() > 90):
+        raise ValueError("COCO category ids must lie in [0, 90]")
+    mapped = _COCO91_TO_81[labels]
+    if (mapped < 0).any():
+        raise ValueError(f"labels contain unused COCO ids {sorted(set(labels[mapped < 0].tolist()))}")
+    return mapped
+
+
+@runtime_checkable
+class LabelSource(Protocol):
+    """Where the per-pixel semantic labels of the mask channel come from (§6.4.1)."""
+
+    def labels(self, frames: np.ndarray) -> np.ndarray:
+        """``(T, H, W, 3) uint8`` frames → ``(T, H, W) int64`` labels in ``[0, 81)``."""
+        ...
+
+
+class OracleLabels:
+    """The generator's own class maps as Mask R-CNN labels (the synthetic stand-in).
+
+    ``class_maps`` is ``(T, H, W)`` with indices into
+    :data:`semstruct.data.synth.footage.CLASS_NAMES`; :meth:`labels` maps them through
+    :data:`FOOTAGE_TO_COCO81` and checks that they belong to the given frames.
+    """
+
+    def __init__(self, class_maps: np.ndarray) -> None:
+        class_maps = np.asarray(class_maps)
+        if class_maps.ndim != 3:
+            raise ValueError(f"class_maps must be (T, H, W), got shape {class_maps.shape}")
+        if class_maps.size and (class_maps.min() < 0 or class_maps.max() >= len(CLASS_NAMES)):
+            raise ValueError(f"class_maps must index CLASS_NAMES (0…{len(CLASS_NAMES) - 1})")
+        self.class_maps = class_maps
+
+    def labels(self, frames: np.ndarray) -> np.ndarray:
+        if np.shape(frames)[:3] != self.class_maps.shape:
+            raise ValueError(f"frames {np.shape(frames)[:3]} do not match class_maps {self.class_maps.shape}")
+        return _FOOTAGE_LUT[self.class_maps]
+
+
+InstanceSegmenter = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""``frame (H, W, 3) uint8 → (masks (N, H, W) bool, labels (N,) int)``, highest score first."""
+
+
+class MaskRCNNLabels:
+    """Per-pixel labels from an instance-segmentation model (Mask R-CNN in §6.4.1).
+
+    ``model`` is any callable ``frame (H, W, 3) uint8 → (masks (N, H, W) bool,
+    labels (N,) int)`` with instances sorted by decreasing score, as Mask R-CNN returns
+    them after score thresholding. torchvision cannot be imported beside this project's
+    torch build and no weights can be downloaded, so no checkpoint loading lives here: a
+    user with torchvision wraps ``maskrcnn_resnet50_fpn`` in a function that converts the
+    frame to a tensor, thresholds ``scores`` and ``masks > 0.5`` and returns numpy arrays.
+
+    Where instances overlap the higher-scoring one wins (instances are painted from the
+    lowest score up); uncovered pixels are background (0). ``label_space="coco91"``
+    (torchvision's category ids) is converted with :func:`coco91_to_coco81`;
+    ``"coco81"`` takes contiguous indices as they are.
+    """
+
+    def __init__(self, model: InstanceSegmenter, *, label_space: str = "coco91") -> None:
+        if label_space not in ("coco91", "coco81"):
+            raise ValueError(f"label_space must be 'coco91' or 'coco81', got {label_space!r}")
+        self.model = model
+        self.label_space = label_space
+
+    def _frame_labels(self, frame: np.ndarray) -> np.ndarray:
+        masks, labels = self.model(frame)
+        masks = np.asarray(masks, bool).reshape(-1, *frame.shape[:2])
+        labels = np.asarray(labels, np.int64).reshape(-1)
+        if len(masks) != len(labels):
+            raise ValueError(f"model returned {len(masks)} masks but {len(labels)} labels")
+        if self.label_space == "coco91":
+            labels = coco91_to_coco81(labels)
+        elif labels.size and (labels.min() < 0 or labels.max() >= N_COCO_CLASSES):
+            raise ValueError(f"coco81 labels must lie in [0, {N_COCO_CLASSES})")
+        out = np.zeros(frame.shape[:2], np.int64)
+        for mask, label in zip(masks[::-1], labels[::-1]):
+            out[mask] = label
+        return out
+
+    def labels(self, frames: np.ndarray) -> np.ndarray:
+        return np.stack([self._frame_labels(f) for f in np.asarray(frames)])
+
+
+def clip_tensor(
+    frames: np.ndarray,
+    flow: np.ndarray | None,
+    labels: np.ndarray | None,
+    indices: np.ndarray,
+    *,
+    channels: Sequence[str] = CHANNELS,
+) -> dict[str, torch.Tensor]:
+    """The selected modalities of one clip, at the frames ``indices`` (§6.4.1, Fig. 6.2).
+
+    Args:
+        frames: ``(T, H, W, 3) uint8`` video frames.
+        flow: ``(T, H, W, 2)`` from :func:`optical_flow`; needed when "flow" is selected.
+        labels: ``(T, H, W)`` integer labels in ``[0, 81)`` from a :class:`LabelSource`;
+            needed when "mask" is selected.
+        indices: ``(n,)`` frame indices of the clip (16 for a 2-second clip at 8 fps), e.g.
+            from :func:`semstruct.methods.cuts.clip_sampling.clip_frame_indices`.
+        channels: a subset of ``("rgb", "flow", "mask")``.
+
+    Returns:
+        A dict with, for each selected modality, ``"rgb"``: ``[3, n, H, W] float32`` in
+        [0, 1]; ``"flow"``: ``[2, n, H, W] float32``, pixels per frame divided by
+        :data:`FLOW_SCALE_PX`; ``"labels"`` (for "mask"): ``[n, H, W] int64``.
+    """
+    channels = canonical_channels(channels)
+    idx = np.asarray(indices, np.int64)
+    if idx.ndim != 1 or idx.size == 0 or idx.min() < 0 or idx.max() >= len(frames):
+        raise ValueError(f"indices must be a non-empty 1-D array within [0, {len(frames)})")
+    out: dict[str, torch.Tensor] = {}
+    if "rgb" in channels:
+        # Transposed in numpy: torch's multi-threaded permute-copy is slow on small clips.
+        rgb = np.asarray(frames)[idx].transpose(3, 0, 1, 2).astype(np.float32) / 255.0
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(rgb))
+    if "flow" in channels:
+        if flow is None:
+            raise ValueError("the flow channel needs flow")
+        scaled = np.asarray(flow, np.float32)[idx].transpose(3, 0, 1, 2) / FLOW_SCALE_PX
+        out["flow"] = torch.from_numpy(np.ascontiguousarray(scaled))
+    if "mask" in channels:
+        if labels is None:
+            raise ValueError("the mask channel needs labels")
+        out["labels"] = torch.from_numpy(np.asarray(labels, np.int64)[idx].copy())
+    return out
+
+
+def make_clip(
+    frames: np.ndarray,
+    flow: np.ndarray | None,
+    labels: np.ndarray | None,
+    start: int,
+    fps: float,
+    target: float,
+    *,
+    channels: Sequence[str] = CHANNELS,
+    seconds: float = 2.0,
+    n: int = 16,
+    keep_source: bool = False,
+) -> dict:
+    """A training clip dict for the clip window starting at frame ``start`` (§6.4.1, §6.4.3).
+
+    Holds the :func:`clip_tensor` entries at the frame-rounded indices of
+    :func:`semstruct.methods.cuts.clip_sampling.clip_frame_indices` (``n`` frames over ``seconds``)
+    and ``"target"``, the soft probability of the positive class (e.g. from
+    :func:`semstruct.methods.cuts.clip_sampling.sample_clips`). With ``keep_source=True`` it also
+    holds ``"source"``: the same modalities at every source frame of the window
+    (``round(seconds · fps)`` frames), from which temporal augmentation
+    (:func:`semstruct.methods.cuts.clip_sampling.random_frame_rate`) draws new views. At
+    ``fps == n / seconds`` the window has exactly ``n`` frames and that augmentation is the
+    identity, so footage for TA must have a higher frame rate than 8 fps.
+    """
+    indices = clip_frame_indices(start, fps, seconds=seconds, n=n, out_fps=n / seconds)
+    clip: dict = clip_tensor(frames, flow, labels, indices, channels=channels)
+    clip["target"] = float(target)
+    if keep_source:
+        window = np.arange(start, start + clip_length(fps, seconds))
+        clip["source"] = clip_tensor(frames, flow, labels, window, channels=channels)
+    return clip
+
+
+def canonical_channels(channels: Sequence[str]) -> tuple[str, ...]:
+    """Validate a channel selection and put it in the concatenation order of :data:`CHANNELS`."""
+    channels = tuple(channels)
+    unknown = set(channels) - set(CHANNELS)
+    if unknown or not channels or len(set(channels)) != len(channels):
+        raise ValueError(f"channels must be a non-empty subset of {CHANNELS} without repeats, got {channels}")
+    return tuple(c for c in CHANNELS if c in channels)
+
+
+def input_channels(channels: Sequence[str]) -> int:
+    """Input channels of the 3D CNN for a channel selection: 3·rgb + 2·flow + 3·mask (8 for all)."""
+    channels = canonical_channels(channels)
+    return sum(DENSE_CHANNELS.get(c, MASK_OUT_CHANNELS) for c in channels)
+
+
+def collate(clips: Sequence[Mapping[str, torch.Tensor | float]]) -> dict[str, torch.Tensor]:
+    """Stack clip dicts into a dict batch: each tensor key gains a leading batch axis.
+
+    ``"target"`` (a float, the soft probability of the positive class, or a length-K
+    class distribution) becomes ``[B] float32`` (or ``[B, K]``); other keys must hold tensors of equal shape across clips.
+    """
+    if not clips:
+        raise ValueError("no clips to collate")
+    batch: dict[str, torch.Tensor] = {}
+    for key in clips[0]:
+        if key == "target":
+            batch[key] = torch.as_tensor(np.array([np.asarray(c[key], np.float32) for c in clips]))
+        elif isinstance(clips[0][key], torch.Tensor):
+            batch[key] = torch.stack([c[key] for c in clips])
+    return batch
+
+
+@dataclass(frozen=True)
+class ClipBatch:
+    """Network inputs of a batch before the mask projection (Fig. 6.2).
+
+    Attributes:
+        dense: ``[B, 3·rgb + 2·flow, T, H, W] float32`` concatenated RGB and flow, or
+            ``None`` when neither is selected.
+        labels: ``[B, T, H, W] int64`` label maps for :class:`MaskProjection`, or ``None``.
+    """
+
+    dense: torch.Tensor | None
+    labels: torch.Tensor | None
+
+
+def assemble_inputs(batch: Mapping[str, torch.Tensor], channels: Sequence[str]) -> ClipBatch:
+    """Concatenate the selected dense channels of a dict batch (RGB, then flow) into a :class:`ClipBatch`.
+
+    The mask channel is passed on as integer labels; its projection belongs to the model
+    (:class:`semstruct.methods.cuts.training.CutModel`) because it is learned.
+    """
+    channels = canonical_channels(channels)
+    keys = ["labels" if c == "mask" else c for c in channels]
+    missing = [k for k in keys if k not in batch]
+    if missing:
+        raise KeyError(f"batch lacks {missing} for channels {channels}")
+    dense = [batch[c].float() for c in channels if c in DENSE_CHANNELS]
+    return ClipBatch(
+        dense=torch.cat(dense, dim=1) if dense else None,
+        labels=batch["labels"] if "mask" in channels else None,
+    )

@@ -1,1 +1,0 @@
-"""Networks, losses and per-method pipelines, one module per method."""

@@ -1,0 +1,1 @@
+"""Statistics shared by the chapters: rank statistics and preference models."""

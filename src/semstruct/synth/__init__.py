@@ -1,1 +1,0 @@
-"""Procedural data generators."""

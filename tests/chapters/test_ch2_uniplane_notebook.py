@@ -1,0 +1,63 @@
+"""The Chapter 2 notebook in the smoke profile, run through `dvc repro`: what it leaves in reports/."""
+
+import json
+
+import pandas as pd
+import pytest
+import torch
+
+from semstruct.data.formats.planarrecon_gt import read_planarrecon_annotation
+from semstruct.data.formats.scannet import read_scannet_scene
+from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet
+from semstruct.methods.uniplane.comparison import METHODS
+from semstruct.viz.recording import entity_paths
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def out(smoke_repo):
+    return smoke_repo / "reports" / "ch2_uniplane"
+
+
+def test_tables_cover_every_row_on_both_sets(out):
+    table21 = pd.read_csv(out / "tables" / "table2_1_geometry.csv", index_col=[0, 1])
+    assert set(table21.index.get_level_values(0)) == {"A", "B"}
+    assert list(dict.fromkeys(table21.index.get_level_values(1))) == ["TSDF + Seq-RANSAC", "Plane sweep + PEAC", "PlanarRecon", "UniPlane"]
+    assert {"Comp ↓", "Acc ↓", "Recall ↑", "Prec ↑", "F-score ↑", "Max Mem. (MB) ↓", "Time (ms/keyframe) ↓"} == set(table21.columns)
+    table22 = pd.read_csv(out / "tables" / "table2_2_segmentation.csv", index_col=[0, 1])
+    assert list(table22.columns) == ["VOI ↓", "RI ↑", "SC ↑"] and (table22["RI ↑"].between(0, 1)).all()
+    assert list(pd.read_csv(out / "tables" / "table2_3_std.csv", index_col=0).index) == ["PlanarRecon", "PlanarRecon w/ std", "UniPlane w/o std", "UniPlane"]
+    assert list(pd.read_csv(out / "tables" / "table2_4_tracking.csv", index_col=0).index) == ["UniPlane w/ heuristic tracking", "UniPlane"]
+    per_room = pd.read_csv(out / "plots" / "per_room_results.csv")
+    assert set(per_room.method) == set(METHODS) and (per_room.ms_per_keyframe > 0).all()
+
+
+def test_claims_are_decided_from_the_tables(out):
+    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    assert {"fscore_vs_planarrecon", "segmentation_vs_planarrecon", "uniplane_best_fscore", "std_helps_both", "std_helps_uniplane_more", "query_tracking_beats_heuristic", "tracking_recall_gain_larger"} <= set(claims)
+    summary = pd.read_csv(out / "tables" / "all_metrics.csv", index_col=[0, 1])
+    for s in ("A", "B"):
+        measured = claims["fscore_vs_planarrecon"]["measured"][s]
+        assert measured["UniPlane"] == pytest.approx(summary.loc[(s, "UniPlane"), "fscore"], abs=1e-3)
+    gain = claims["tracking_recall_gain_larger"]["measured"]
+    assert claims["tracking_recall_gain_larger"]["reproduced"] == (gain["recall_gain"] > 0 and gain["precision_gain"] > 0 and gain["recall_gain"] > gain["precision_gain"])
+
+
+def test_figures_models_and_export(out):
+    figures = {p.name for p in (out / "figures").glob("*.png")}
+    assert {"data_example.png", "training_curves.png", "fig2_1_planes.png", "fig2_4_set_A.png", "fig2_4_set_B.png"} <= figures
+    for name in ("planarrecon", "planarrecon_std", "uniplane_nostd", "uniplane"):
+        saved = torch.load(out / "models" / f"{name}.pt", weights_only=True)
+        net = UniPlaneNet(UniPlaneConfig(**saved["config"]))
+        net.load_state_dict(saved["state_dict"])
+    assert len(read_scannet_scene(out / "scannet" / "scene0000_00")) >= 9
+    assert len(read_planarrecon_annotation(out / "scannet" / "planes_9" / "scene0000_00").normals) > 5
+
+
+def test_recording_has_fragments_occupancy_and_every_method(out):
+    paths = set(entity_paths(out / "ch2_uniplane.rrd"))
+    room = "/uniplane/set_A/room0"
+    assert {f"{room}/gt/mesh", f"{room}/gt/points", f"{room}/camera/image"} <= paths
+    assert f"{room}/occupancy" in paths
+    assert any(p.startswith(f"{room}/plane_sweep_peac") or p.startswith(f"{room}/planarrecon/") for p in paths)

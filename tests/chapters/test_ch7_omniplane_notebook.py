@@ -1,0 +1,56 @@
+"""The §7.1 notebook in the smoke profile, run through `dvc repro`: what it leaves in reports/."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from semstruct.data.formats.plane_ply import read_plane_mesh_ply
+from semstruct.data.formats.scannet import read_scannet_scene
+from semstruct.viz.recording import entity_paths
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def out(smoke_repo):
+    return smoke_repo / "reports" / "ch7_omniplane"
+
+
+def test_claims_cover_every_setup_and_are_decided_by_code(out):
+    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    assert set(claims) == {"single_view_iou", "sparse_2_views_pr", "sparse_5_views_pr", "video_chamfer"}
+    iou = claims["single_view_iou"]["measured"]
+    assert claims["single_view_iou"]["reproduced"] == (iou["OminiPlane"] > iou["sequential RANSAC"])
+    chamfer = claims["video_chamfer"]["measured"]
+    assert claims["video_chamfer"]["reproduced"] == (chamfer["OminiPlane"] < chamfer["sequential RANSAC"])
+    assert all("unavailable" in c["note"] for c in claims.values())
+
+
+def test_tables_figures_metrics(out):
+    table = pd.read_csv(out / "tables" / "setups_all_metrics.csv", index_col=[0, 1])
+    assert {"voi", "ri", "sc", "mask_iou", "precision", "recall", "chamfer", "fscore"} <= set(table.columns)
+    assert set(table.index.get_level_values(1)) == {"OminiPlane", "sequential RANSAC"}
+    ablations = pd.read_csv(out / "tables" / "ablations.csv", index_col=0)
+    assert {"without detection queries (sequential RANSAC)", "without normals", "prior error ×0"} <= set(ablations.index)
+    figures = {p.name for p in (out / "figures").glob("*.png")}
+    assert {"fig7_3_single_view.png", "fig7_4_sparse_view.png", "fig7_5_video.png", "training_loss.png", "scene_example.png"} <= figures
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "ominiplane_single_view" in metrics and "sequential_ransac_monocular_video" in metrics
+    assert pd.read_csv(out / "plots" / "training_loss.csv").shape[1] == 2
+
+
+def test_scannet_export_and_gt_mesh_read_back(out):
+    scene = read_scannet_scene(out / "scannet" / "scene0000_00")
+    assert len(scene) > 10 and scene.poses.shape[1:] == (4, 4)
+    vertices, faces, ids = read_plane_mesh_ply(out / "scannet" / "scene0000_00" / "gt_mesh.ply")
+    assert ids.max() > 5
+
+
+def test_recording_has_meshes_clouds_polygons_and_cameras(out):
+    paths = set(entity_paths(out / "ch7_omniplane.rrd"))
+    assert "/ominiplane/room0/gt/mesh" in paths
+    assert "/ominiplane/room0/single_view/ominiplane/points" in paths
+    assert "/ominiplane/room0/monocular_video/camera/image" in paths
+    assert any(p.startswith("/ominiplane/room0/sparse_view_2/camera_") for p in paths)
+    assert "/training/loss" in paths
