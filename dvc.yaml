@@ -1,15 +1,36 @@
-# One stage per chapter notebook, then the report. A chapter stage is a copy of this block
-# with its name changed: deps are the notebook, the package and the chapter's parameters.
+# One stage per chapter notebook, then the report. A chapter stage depends on what its notebook
+# runs: its own method packages and chapter module first, then the shared layers and the runner
+# (tests/test_dvc_stages.py derives that list from the import graph and checks it), and on its
+# own parameters: its section and its row of each profile. An edit to one method reruns only
+# the chapters that use it.
 stages:
   ch2_uniplane:
     cmd: semstruct run ch2_uniplane
     deps:
       - notebooks/ch2_uniplane.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/planarrecon
+      - src/semstruct/methods/uniplane
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
     params:
       - profile
-      - profiles
       - ch2_uniplane
+      - profiles.smoke.ch2_uniplane
+      - profiles.default.ch2_uniplane
+      - profiles.paper.ch2_uniplane
     outs:
       - reports/ch2_uniplane/ch2_uniplane.ipynb
       - reports/ch2_uniplane/ch2_uniplane.rrd
@@ -28,13 +49,32 @@ stages:
     cmd: semstruct run ch3_planarnerf
     deps:
       - notebooks/ch3_planarnerf.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/planarnerf
+      - src/semstruct/methods/planarrecon
+      - src/semstruct/methods/uniplane
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
       - reports/ch2_uniplane/run.json
       - reports/ch2_uniplane/models
     params:
       - profile
-      - profiles
       - ch3_planarnerf
+      - profiles.smoke.ch3_planarnerf
+      - profiles.default.ch3_planarnerf
+      - profiles.paper.ch3_planarnerf
     outs:
       - reports/ch3_planarnerf/ch3_planarnerf.ipynb
       - reports/ch3_planarnerf/ch3_planarnerf.rrd
@@ -52,11 +92,28 @@ stages:
     cmd: semstruct run ch4_orientdream
     deps:
       - notebooks/ch4_orientdream.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/orientdream
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
     params:
       - profile
-      - profiles
       - ch4_orientdream
+      - profiles.smoke.ch4_orientdream
+      - profiles.default.ch4_orientdream
+      - profiles.paper.ch4_orientdream
     outs:
       - reports/ch4_orientdream/ch4_orientdream.ipynb
       - reports/ch4_orientdream/ch4_orientdream.rrd
@@ -76,13 +133,31 @@ stages:
     cmd: semstruct run ch5_ea3d
     deps:
       - notebooks/ch5_ea3d.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/ea3d
+      - src/semstruct/methods/orientdream
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
       - reports/ch4_orientdream/models
       - reports/ch4_orientdream/run.json
     params:
       - profile
-      - profiles
       - ch5_ea3d
+      - profiles.smoke.ch5_ea3d
+      - profiles.default.ch5_ea3d
+      - profiles.paper.ch5_ea3d
     outs:
       - reports/ch5_ea3d/ch5_ea3d.ipynb
       - reports/ch5_ea3d/ch5_ea3d.rrd
@@ -101,11 +176,28 @@ stages:
     cmd: semstruct run ch7_wireframes
     deps:
       - notebooks/ch7_wireframes.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/wireframes
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
     params:
       - profile
-      - profiles
       - ch7_wireframes
+      - profiles.smoke.ch7_wireframes
+      - profiles.default.ch7_wireframes
+      - profiles.paper.ch7_wireframes
     outs:
       - reports/ch7_wireframes/ch7_wireframes.ipynb
       - reports/ch7_wireframes/ch7_wireframes.rrd
@@ -123,11 +215,28 @@ stages:
     cmd: semstruct run ch7_omniplane
     deps:
       - notebooks/ch7_omniplane.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/ominiplane
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
     params:
       - profile
-      - profiles
       - ch7_omniplane
+      - profiles.smoke.ch7_omniplane
+      - profiles.default.ch7_omniplane
+      - profiles.paper.ch7_omniplane
     outs:
       - reports/ch7_omniplane/ch7_omniplane.ipynb
       - reports/ch7_omniplane/ch7_omniplane.rrd
@@ -145,11 +254,28 @@ stages:
     cmd: semstruct run ch6_cuts
     deps:
       - notebooks/ch6_cuts.ipynb
-      - src/semstruct
+      - src/semstruct/chapters
+      - src/semstruct/methods/cuts
+      - src/semstruct/core
+      - src/semstruct/types
+      - src/semstruct/geometry
+      - src/semstruct/render
+      - src/semstruct/data
+      - src/semstruct/nn
+      - src/semstruct/metrics
+      - src/semstruct/stats
+      - src/semstruct/viz
+      - src/semstruct/__init__.py
+      - src/semstruct/config.py
+      - src/semstruct/run.py
+      - src/semstruct/report/claims.py
+      - src/semstruct/report/tables.py
     params:
       - profile
-      - profiles
       - ch6_cuts
+      - profiles.smoke.ch6_cuts
+      - profiles.default.ch6_cuts
+      - profiles.paper.ch6_cuts
     outs:
       - reports/ch6_cuts/ch6_cuts.ipynb
       - reports/ch6_cuts/ch6_cuts.rrd
@@ -168,7 +294,7 @@ stages:
     cmd: semstruct report
     deps:
       - src/semstruct/report
-      - src/semstruct/chapters.py
+      - src/semstruct/chapters/__init__.py
       - reports/ch2_uniplane/claims.json
       - reports/ch2_uniplane/run.json
       - reports/ch3_planarnerf/claims.json

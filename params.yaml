@@ -112,7 +112,16 @@ profiles:
       batch_size: 8
       curriculum: [1]
       n_raw_takes: 1
-  default: {}
+  # the chapter sections below as they are; each chapter keeps a row, since its DVC stage
+  # depends on profiles.<profile>.<chapter> (its own rows only)
+  default:
+    ch2_uniplane: {}
+    ch3_planarnerf: {}
+    ch4_orientdream: {}
+    ch5_ea3d: {}
+    ch6_cuts: {}
+    ch7_omniplane: {}
+    ch7_wireframes: {}
   paper:
     ch2_uniplane:
       n_train_rooms: 1201

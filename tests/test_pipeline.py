@@ -98,3 +98,48 @@ def test_dvc_metrics_and_plots_are_declared(smoke_repo):
     plots = run_tool("dvc", "plots", "show", "--json", cwd=smoke_repo)
     assert plots.returncode == 0, plots.stderr
     assert "scree.csv" in plots.stdout and "alignment_corrupted.csv" in plots.stdout
+
+
+def _stale_stages(repo: Path) -> set[str]:
+    status = run_tool("dvc", "status", "--json", cwd=repo)
+    assert status.returncode == 0, status.stdout + status.stderr
+    return set(json.loads(status.stdout or "{}"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("edited", "stale"),
+    [
+        ("src/semstruct/methods/planarnerf/plots.py", {"ch3_planarnerf"}),
+        ("src/semstruct/methods/cuts/plots.py", {"ch6_cuts"}),
+        ("src/semstruct/methods/orientdream/janus.py", {"ch4_orientdream", "ch5_ea3d"}),
+        ("src/semstruct/methods/uniplane/plots.py", {"ch2_uniplane", "ch3_planarnerf"}),
+        ("src/semstruct/report/readme.py", {"report"}),
+        ("notebooks/ch7_wireframes.ipynb", {"ch7_wireframes"}),
+    ],
+)
+def test_an_edit_makes_only_the_chapters_that_run_it_stale(smoke_repo, edited, stale):
+    """Chapter 5 runs OrientDream's text-to-3D and Chapter 3 Chapter 2's networks, so they follow those packages."""
+    path = smoke_repo / edited
+    original = path.read_bytes()
+    try:
+        path.write_bytes(original + (b"\n" if edited.endswith(".ipynb") else b"\n# edited\n"))
+        assert _stale_stages(smoke_repo) == stale
+    finally:
+        path.write_bytes(original)
+    assert _stale_stages(smoke_repo) == set()
+
+
+@pytest.mark.slow
+def test_a_profile_override_makes_only_its_chapter_stale(smoke_repo):
+    params = smoke_repo / "params.yaml"
+    original = params.read_text()
+    raw = yaml.safe_load(original)
+    raw["profiles"]["smoke"]["ch6_cuts"]["seed"] = raw["profiles"]["smoke"]["ch6_cuts"].get("seed", 0) + 1
+    raw["profiles"]["paper"]["ch7_omniplane"]["seed"] = 123
+    try:
+        params.write_text(yaml.safe_dump(raw, sort_keys=False))
+        assert _stale_stages(smoke_repo) == {"ch6_cuts", "ch7_omniplane"}
+    finally:
+        params.write_text(original)
+    assert _stale_stages(smoke_repo) == set()

@@ -1,0 +1,93 @@
+"""Each chapter's DVC stage depends on the code its notebook runs and on its own parameters only.
+
+The code a notebook runs is the transitive closure of its ``semstruct`` imports over the
+package's import graph (the one ``tests/test_layers.py`` checks). A stage must list every
+method package in that closure and no other, its chapter module, the shared layers and the
+runner; its parameters are its own section and its own rows of ``profiles``.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from import_graph import GRAPH, MODULES
+
+from semstruct.chapters import CHAPTERS
+from semstruct.config import PROFILES
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+SHARED = ["core", "types", "geometry", "render", "data", "nn", "metrics", "stats", "viz"]
+RUNNER = ["src/semstruct/__init__.py", "src/semstruct/config.py", "src/semstruct/run.py", "src/semstruct/report/claims.py", "src/semstruct/report/tables.py"]
+
+
+def notebook_imports(chapter: str) -> set[str]:
+    nb = json.loads((ROOT / "notebooks" / f"{chapter}.ipynb").read_text())
+    found = set()
+    for cell in nb["cells"]:
+        if cell["cell_type"] != "code":
+            continue
+        for node in ast.walk(ast.parse("".join(cell["source"]))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("semstruct"):
+                found |= {f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in MODULES else node.module for a in node.names}
+            elif isinstance(node, ast.Import):
+                found |= {a.name for a in node.names if a.name.startswith("semstruct")}
+    return found
+
+
+def closure(start: set[str]) -> set[str]:
+    """``start`` and everything it imports; a package imports all its modules (method APIs load them lazily)."""
+    seen, todo = set(), list(start)
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo.extend(GRAPH.get(m, ()))
+            if MODULES[m].name == "__init__.py" and m != "semstruct":
+                todo.extend(n for n in MODULES if n.startswith(m + "."))
+    return seen
+
+
+def method_packages(modules: set[str]) -> set[str]:
+    return {f"src/semstruct/methods/{m.split('.')[2]}" for m in modules if m.startswith("semstruct.methods.")}
+
+
+def chapter_module(chapter: str) -> str:
+    own = ROOT / "src/semstruct/chapters" / f"{chapter}.py"
+    return str(own.relative_to(ROOT)) if own.exists() else "src/semstruct/chapters"
+
+
+def expected_code_deps(chapter: str) -> set[str]:
+    runs = closure(notebook_imports(chapter) | {f"semstruct.chapters.{chapter}"} & set(MODULES))
+    return method_packages(runs) | {chapter_module(chapter), *RUNNER, *(f"src/semstruct/{layer}" for layer in SHARED)}
+
+
+@pytest.mark.parametrize("chapter", sorted(CHAPTERS))
+def test_stage_depends_on_the_code_its_notebook_runs(chapter):
+    code = {d for d in STAGES[chapter]["deps"] if d.startswith("src/")}
+    assert code == expected_code_deps(chapter)
+    assert f"notebooks/{chapter}.ipynb" in STAGES[chapter]["deps"]
+
+
+@pytest.mark.parametrize("chapter", sorted(CHAPTERS))
+def test_stage_depends_on_its_own_parameters(chapter):
+    assert sorted(STAGES[chapter]["params"]) == sorted(["profile", chapter, *(f"profiles.{p}.{chapter}" for p in PROFILES)])
+
+
+def test_every_profile_has_a_row_per_chapter():
+    """DVC refuses a stage whose parameter key is missing, so every profile names every chapter (``{}`` for none)."""
+    profiles = yaml.safe_load((ROOT / "params.yaml").read_text())["profiles"]
+    assert set(profiles) == set(PROFILES)
+    for name, table in profiles.items():
+        assert set(table) == set(CHAPTERS), name
+
+
+def test_method_closure_sees_through_notebook_imports():
+    """Chapter 3 runs Chapter 2's saved networks, so its stage needs UniPlane's code (and PlanarRecon's, its baseline)."""
+    assert method_packages(closure(notebook_imports("ch3_planarnerf"))) >= {
+        "src/semstruct/methods/planarnerf", "src/semstruct/methods/uniplane", "src/semstruct/methods/planarrecon"}
+    assert method_packages(closure(notebook_imports("ch6_cuts"))) == {"src/semstruct/methods/cuts"}
