@@ -1,0 +1,63 @@
+"""Chapter 3 PlanarNeRF: the parameter schema of ``notebooks/ch3_planarnerf.ipynb``."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+
+from semstruct.chapters.schema import ChapterParams, Probability
+
+
+FITTER_PARAMETERS = ("n_min", "epsilon", "epsilon_cluster", "tau_n", "p_hat")
+
+
+class Ch3PlanarnerfParams(ChapterParams):
+    """Chapter 3: PlanarNeRF-S/-SS online on Chapter 2's validation rooms, its ablations and two scenes from other layouts."""
+
+    ch2_dir: str = Field("reports/ch2_uniplane", description="finished Chapter 2 run whose rooms and networks are reused")
+    n_rooms: int = Field(3, ge=1, description="rooms of each Chapter 2 validation set (Tables 3.1-3.2)")
+    iterations_per_frame: int = Field(5, ge=1, description="mapping iterations per frame (Co-SLAM: 10)")
+    first_frame_iterations: int = Field(20, ge=1, description="mapping iterations on the first frame (Co-SLAM: 500)")
+    rays: int = Field(768, ge=16, description="M, rays sampled per iteration (paper: 768)")
+    n_samples: int = Field(16, ge=2, description="uniform samples per ray, plus 11 around the depth (Co-SLAM Replica: 32)")
+    keyframe_every: int = Field(5, ge=1)
+    lr: float = Field(0.01, gt=0.0)
+    trunc: float = Field(0.1, gt=0.0, description="SDF truncation, metres (Co-SLAM: 0.1)")
+    n_planes: int = Field(48, ge=2, description="C, plane classes of the plane MLP")
+    mesh_resolution: int = Field(96, ge=16, description="marching-cubes samples along the longest side of the scene box")
+    similarity: Literal["raw", "corrected", "points_to_plane"] = Field("points_to_plane", description="memory-bank similarity (Eq. 3.8 default)")
+    tau_dist: float = Field(0.1, gt=0.0, description="memory-bank match threshold (paper: 0.1)")
+    psi: float = Field(0.999, gt=0.0, le=1.0, description="EMA coefficient of Eq. 3.9 (paper: 0.999)")
+    n_min: int = Field(1, ge=1, description="fitter: minimum points of a plane (paper: 1)")
+    epsilon: float = Field(0.02, gt=0.0, description="fitter: inlier distance, metres (paper: 0.02)")
+    epsilon_cluster: float = Field(1.0, gt=0.0, description="fitter: connectivity distance, metres (paper: 1)")
+    tau_n: Probability = Field(0.7, description="fitter: minimum normal |cos| (paper: 0.7)")
+    p_hat: float = Field(0.3, gt=0.0, lt=1.0, description="fitter: probability of missing the largest plane (paper: 0.3)")
+    block_plane_gradients: bool = True
+    tracking: bool = Field(False, description="track poses in every run (default: GT poses; the Replica scene is always tracked)")
+    tracking_iterations: int = Field(20, ge=1, description="pose steps per frame (Co-SLAM: 10 at ~1 cm/frame; our walks move ~3 cm/frame)")
+    tracking_lr: float = Field(0.003, gt=0.0, description="Adam step of rotation and translation (Co-SLAM: 0.001)")
+    ablation_rooms: int = Field(1, ge=1, description="rooms of set A the ablations run on")
+    ablation_fragments: int = Field(2, ge=1, description="first 9-keyframe fragments of each ablation room used")
+    ablation_similarities: list[Literal["raw", "corrected", "points_to_plane"]] = Field(default_factory=lambda: ["raw", "corrected", "points_to_plane"])
+    ablation_tau_dist: list[Annotated[float, Field(gt=0.0)]] = Field(default_factory=lambda: [0.01, 0.1, 0.2, 0.3, 0.5, 0.7])
+    ablation_psi: list[Annotated[float, Field(gt=0.0, le=1.0)]] = Field(default_factory=lambda: [0.6, 0.7, 0.8, 0.9, 0.99, 0.999])
+    ablation_rays: list[Annotated[int, Field(ge=16)]] = Field(default_factory=lambda: [256, 512, 768, 1024, 2048, 4096])
+    ablation_fitter: dict[str, list[int | float]] = Field(
+        default_factory=lambda: {"n_min": [1, 10], "epsilon": [0.01, 0.05], "epsilon_cluster": [0.25, 2.0], "tau_n": [0.5, 0.9], "p_hat": [0.1, 0.6]},
+        description="fitter parameter -> values tried besides the chapter's (Fig. 3.8)",
+    )
+    extra_frames: int = Field(40, ge=2, description="frames of each Replica / Neural RGB-D layout scene (Fig. 3.7)")
+    extra_width: int = Field(96, ge=16, description="image width of those scenes")
+    extra_height: int = Field(72, ge=12, description="image height of those scenes")
+    progress_steps: int = Field(4, ge=1, description="time steps shown per scene in Fig. 3.1")
+
+    @field_validator("ablation_fitter")
+    @classmethod
+    def _fitter_keys(cls, value: dict[str, list[int | float]]) -> dict[str, list[int | float]]:
+        unknown = set(value) - set(FITTER_PARAMETERS)
+        if unknown:
+            raise ValueError(f"unknown fitter parameters {sorted(unknown)}; allowed: {list(FITTER_PARAMETERS)}")
+        return value
+

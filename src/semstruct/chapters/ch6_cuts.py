@@ -1,0 +1,69 @@
+"""Chapter 6 cuts: the parameter schema of ``notebooks/ch6_cuts.ipynb``."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from semstruct.chapters.schema import ChapterParams, Probability
+
+
+class Ch6CutsParams(ChapterParams):
+    """Chapter 6: learning where to cut from (simulated) edited videos."""
+
+    n_videos: int = Field(48, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
+    takes_per_video: int = Field(3, ge=1, description="raw takes the editor cuts each video from")
+    take_seconds: float = Field(40.0, ge=10.0, description="length of a raw take, seconds")
+    fps: float = Field(16.0, gt=8.0, le=60.0, description="frame rate of the footage (> 8 so TA can resample)")
+    size: int = Field(32, ge=16, le=224, description="frame side in pixels (paper: 112)")
+    actor_scale: float = Field(1.8, gt=0.0, description="actor height multiplier (closer shots)")
+    clip_seconds: list[Annotated[float, Field(gt=0.0)]] = Field(
+        default_factory=lambda: [4.0, 10.0], min_length=2, max_length=2, description="shot length range of the editor"
+    )
+    n_clips: list[Annotated[int, Field(ge=2)]] = Field(
+        default_factory=lambda: [4, 6], min_length=2, max_length=2, description="shots per edited video"
+    )
+    editor_noise: Probability = Field(0.1, description="share of the editor's boundaries placed at random")
+    test_fraction: float = Field(0.2, gt=0.0, lt=1.0, description="videos held out for testing")
+    val_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="training videos used for early stopping")
+    negatives_per_cut: float = Field(1.0, gt=0.0, description="negative clips per detected cut")
+    negative_distance_s: float = Field(2.0, ge=0.0, description="negatives keep this far from cuts (N of §6.4.1)")
+    soft_per_cut: int = Field(1, ge=0, le=3, description="soft-labelled neighbours (0.5/0.25/0.125) per cut")
+    flow_method: Literal["farneback", "dis"] = "farneback"
+    width: float = Field(0.25, gt=0.0, le=1.0, description="R3D-18 width multiplier (paper: 1)")
+    epochs: int = Field(8, ge=1)
+    patience: int = Field(3, ge=1, description="early stopping patience (§6.4.3)")
+    batch_size: int = Field(16, ge=2)
+    lr: float = Field(0.01, gt=0.0, description="SGD learning rate (paper: 0.1)")
+    momentum: float = Field(0.9, ge=0.0, lt=1.0)
+    temperature: float = Field(0.07, gt=0.0, description="τ of Eq. (6.1)")
+    projection_dim: int = Field(64, ge=2, description="width of the contrastive projection head")
+    curriculum: list[Annotated[int, Field(ge=1)]] = Field(
+        default_factory=lambda: [1, 2, 4], max_length=3, description="epochs at which Fig. 6.3's sampling gets harder"
+    )
+    n_raw_takes: int = Field(6, ge=1, description="held-out raw takes for the agreement study (§6.5.3)")
+    peak: Probability = Field(0.9, description="a predicted peak is a local maximum above this")
+    valley: Probability = Field(0.1, description="a predicted valley is a local minimum below this")
+    n_pairs: int = Field(20, ge=1, description="pairs per task and raw take")
+    stride: int = Field(2, ge=1, description="score every n-th window of a curve")
+    min_gap_s: float = Field(1.0, ge=0.0, description="minimum gap between suggested cut points, seconds")
+
+    @field_validator("curriculum")
+    @classmethod
+    def _increasing(cls, v: list[int]) -> list[int]:
+        if any(b <= a for a, b in zip(v, v[1:])):
+            raise ValueError("must be strictly increasing epochs")
+        return v
+
+    @model_validator(mode="after")
+    def _ordered_ranges(self) -> Ch6CutsParams:
+        if self.clip_seconds[0] > self.clip_seconds[1]:
+            raise ValueError(f"clip_seconds must be [shortest, longest], got {self.clip_seconds}")
+        if self.n_clips[0] > self.n_clips[1]:
+            raise ValueError(f"n_clips must be [fewest, most], got {self.n_clips}")
+        if self.clip_seconds[1] * self.n_clips[0] > self.take_seconds * self.takes_per_video:
+            raise ValueError("takes are too short for the shots the editor must cut")
+        if self.valley >= self.peak:
+            raise ValueError(f"valley ({self.valley}) must be below peak ({self.peak})")
+        return self

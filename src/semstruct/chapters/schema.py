@@ -1,0 +1,58 @@
+"""What every chapter's parameter schema shares: the :class:`ChapterParams` base, path validators, common types."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo
+
+__all__ = ["ChapterParams", "ExistingDir", "ExistingFile", "Probability"]
+
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+def _resolve(value: str, info: ValidationInfo) -> Path:
+    """``value`` as the notebooks see it: a relative path is taken from the repository root.
+
+    The root comes from the validation context (``{"root": ...}``, given by
+    :mod:`semstruct.config`); without one it is the working directory.
+    """
+    path = Path(value)
+    root = (info.context or {}).get("root")
+    return path if path.is_absolute() or root is None else Path(root) / path
+
+
+def _where(value: str, path: Path) -> str:
+    return value if str(path) == value else f"{value} (looked for {path})"
+
+
+def _existing_file(value: str, info: ValidationInfo) -> str:
+    path = _resolve(value, info)
+    if not path.is_file():
+        raise ValueError(f"file not found: {_where(value, path)}")
+    return value
+
+
+def _existing_dir(value: str, info: ValidationInfo) -> str:
+    path = _resolve(value, info)
+    if not path.is_dir():
+        raise ValueError(f"folder not found: {_where(value, path)}")
+    return value
+
+
+ExistingFile = Annotated[str, AfterValidator(_existing_file)]
+ExistingDir = Annotated[str, AfterValidator(_existing_dir)]
+
+
+class ChapterParams(BaseModel):
+    """Common base: unknown keys are errors, every float is finite, every chapter has a seed.
+
+    ``allow_inf_nan=False`` applies to every float field of every chapter, in lists and
+    mappings too: no parameter documents infinity or NaN as a value.
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+    seed: int = Field(0, ge=0, description="seed of every random draw in the chapter")
+
