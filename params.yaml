@@ -288,6 +288,8 @@ ch3_planarnerf:
   tracking: false
   tracking_iterations: 20
   tracking_lr: 0.003
+  tracking_rays: 512
+  tracking_samples: 16
   ablation_rooms: 1
   ablation_fragments: 2
   ablation_similarities: [raw, corrected, points_to_plane]

@@ -25,12 +25,13 @@ from results_file import publish
 
 from semstruct.data.synth.plane_fragments import fragment_views, make_fragment_set
 from semstruct.data.synth.plane_views import random_room_views
-from semstruct.methods.planarnerf.online import OnlineSettings, run_online
-from semstruct.methods.planarnerf.tracking import TrackingSettings
+from semstruct.chapters.ch3_planarnerf import Ch3PlanarnerfParams, online_settings, tracking_settings
+from semstruct.methods.planarnerf.online import run_online
 from semstruct.types.fragments import FragmentSettings
 
 TARGET_SHARE = 148 / 328
-SETTINGS = OnlineSettings(iterations_per_frame=5, rays=768, n_samples=16, psi=0.999)
+# The chapter's run, with every frame trained alike (no longer first frame) and 32 plane classes, as this benchmark was sized.
+SETTINGS = replace(online_settings(Ch3PlanarnerfParams()), first_frame_iterations=None, n_planes=32)
 
 
 def main() -> int:
@@ -45,7 +46,7 @@ def main() -> int:
         shares[name] = float(np.median(h.time_plane_ms / (h.time_geometry_ms + h.time_plane_ms)))
         lines.append(f"| {name} | {geometry:.1f} | {label_ms:.1f} | {mlp:.1f} | {total:.1f} | {1000 * SETTINGS.rays / total:.0f} | {shares[name]:.0%} |")
     walk = random_room_views(np.random.default_rng(5), 12, 80, 60)
-    tracker = TrackingSettings(iterations=20, rays=512, n_samples=16, lr_rot=0.003, lr_trans=0.003)
+    tracker = tracking_settings(Ch3PlanarnerfParams())
     tracked = run_online(walk, replace(SETTINGS, tracking=tracker, first_frame_iterations=20), progress=False)
     lines += ["", f"tracking: {np.median(tracked.tracking_ms[1:]):.0f} ms per frame ({tracker.iterations} steps of {tracker.rays} rays)"]
     verdict = "PASS" if shares["PlanarNeRF-SS"] <= TARGET_SHARE else "FAIL"

@@ -34,7 +34,8 @@ import pyransac3d
 from results_file import publish
 
 from semstruct.methods.planarnerf import plane_fitting
-from semstruct.methods.planarnerf.plane_fitting import FitterParams, lightweight_plane_fit
+from semstruct.chapters.ch3_planarnerf import Ch3PlanarnerfParams, fitter_params
+from semstruct.methods.planarnerf.plane_fitting import lightweight_plane_fit
 from semstruct.metrics.segmentation import plane_segmentation_metrics
 
 SEED = 20240307
@@ -152,7 +153,7 @@ def run_method(frames, fit) -> tuple[float, list[dict[str, float]]]:
 def main() -> int:
     rng = np.random.default_rng(SEED)
     frames = [synthetic_frame(rng) for _ in range(N_FRAMES)]
-    params = FitterParams()
+    params = fitter_params(Ch3PlanarnerfParams())
     drawn, n_planes = count_candidates(frames, params)
     gt_planes = sum(len(np.unique(gt[gt > 0])) for _, _, gt in frames)
 

@@ -1,12 +1,23 @@
-"""Chapter 3 PlanarNeRF: the parameter schema of ``notebooks/ch3_planarnerf.ipynb``."""
+"""Chapter 3 PlanarNeRF: the parameter schema of ``notebooks/ch3_planarnerf.ipynb`` and the builders of its settings."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
 from semstruct.chapters.schema import ChapterParams, Probability
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from semstruct.methods.planarnerf.field import PlanarNeRFConfig
+    from semstruct.methods.planarnerf.online import OnlineSettings
+    from semstruct.methods.planarnerf.plane_fitting import FitterParams
+    from semstruct.methods.planarnerf.tracking import TrackingSettings
+
+__all__ = ["FITTER_PARAMETERS", "AblationSweep", "Ch3PlanarnerfParams", "field_config", "fitter_params", "online_settings", "tracking_settings"]
 
 
 FITTER_PARAMETERS = ("n_min", "epsilon", "epsilon_cluster", "tau_n", "p_hat")
@@ -38,6 +49,8 @@ class Ch3PlanarnerfParams(ChapterParams):
     tracking: bool = Field(False, description="track poses in every run (default: GT poses; the Replica scene is always tracked)")
     tracking_iterations: int = Field(20, ge=1, description="pose steps per frame (Co-SLAM: 10 at ~1 cm/frame; our walks move ~3 cm/frame)")
     tracking_lr: float = Field(0.003, gt=0.0, description="Adam step of rotation and translation (Co-SLAM: 0.001)")
+    tracking_rays: int = Field(512, ge=16, description="pixels drawn once per tracked frame (Co-SLAM: 1024)")
+    tracking_samples: int = Field(16, ge=2, description="uniform samples per tracking ray, plus 11 around the depth (Co-SLAM Replica: 32)")
     ablation_rooms: int = Field(1, ge=1, description="rooms of set A the ablations run on")
     ablation_fragments: int = Field(2, ge=1, description="first 9-keyframe fragments of each ablation room used")
     ablation_similarities: list[Literal["raw", "corrected", "points_to_plane"]] = Field(default_factory=lambda: ["raw", "corrected", "points_to_plane"])
@@ -61,3 +74,94 @@ class Ch3PlanarnerfParams(ChapterParams):
             raise ValueError(f"unknown fitter parameters {sorted(unknown)}; allowed: {list(FITTER_PARAMETERS)}")
         return value
 
+
+# Builders: the one place where a Chapter 3 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def fitter_params(params: Ch3PlanarnerfParams) -> FitterParams:
+    """Θ of Eq. (3.6), the lightweight plane fitter, from ``n_min``, ``epsilon``, ``epsilon_cluster``, ``tau_n``, ``p_hat``."""
+    from semstruct.methods.planarnerf.plane_fitting import FitterParams
+
+    return FitterParams(**{name: getattr(params, name) for name in FITTER_PARAMETERS})
+
+
+def tracking_settings(params: Ch3PlanarnerfParams) -> TrackingSettings:
+    """Co-SLAM tracking of every frame after the first: ``tracking_iterations``, ``tracking_rays``,
+    ``tracking_samples`` and ``tracking_lr`` (the same step for rotation and translation)."""
+    from semstruct.methods.planarnerf.tracking import TrackingSettings
+
+    return TrackingSettings(
+        iterations=params.tracking_iterations,
+        rays=params.tracking_rays,
+        n_samples=params.tracking_samples,
+        lr_rot=params.tracking_lr,
+        lr_trans=params.tracking_lr,
+    )
+
+
+def field_config(params: Ch3PlanarnerfParams) -> PlanarNeRFConfig:
+    """The neural field's hyper-parameters: ``trunc``; the architecture keeps the library's Co-SLAM values."""
+    from semstruct.methods.planarnerf.field import PlanarNeRFConfig
+
+    return PlanarNeRFConfig(trunc=params.trunc)
+
+
+def online_settings(params: Ch3PlanarnerfParams, labels: Literal["supervised", "self_supervised"] = "self_supervised") -> OnlineSettings:
+    """The chapter's PlanarNeRF run (PlanarNeRF-SS by default, ``labels="supervised"`` for -S).
+
+    Poses are tracked (:func:`tracking_settings`) when ``tracking`` is on, else the GT poses are used.
+    """
+    from semstruct.methods.planarnerf.online import OnlineSettings
+
+    return OnlineSettings(
+        iterations_per_frame=params.iterations_per_frame,
+        first_frame_iterations=params.first_frame_iterations,
+        rays=params.rays,
+        keyframe_every=params.keyframe_every,
+        n_samples=params.n_samples,
+        lr=params.lr,
+        labels=labels,
+        fitter=fitter_params(params),
+        similarity=params.similarity,
+        tau_dist=params.tau_dist,
+        psi=params.psi,
+        block_plane_gradients=params.block_plane_gradients,
+        n_planes=params.n_planes,
+        field_config=field_config(params),
+        tracking=tracking_settings(params) if params.tracking else None,
+        seed=params.seed,
+    )
+
+
+class AblationSweep:
+    """§3.4.4's ablations: mean metrics over a fixed set of rooms, each distinct setting run once.
+
+    ``threshold`` is the Prec/Recall distance (m) and ``mesh_resolution`` the marching-cubes
+    samples of :func:`~semstruct.methods.planarnerf.runs.run_and_score`.
+    """
+
+    def __init__(self, rooms: Sequence[Any], threshold: float, mesh_resolution: int) -> None:
+        self.rooms, self.threshold, self.mesh_resolution = list(rooms), threshold, mesh_resolution
+        self.cache: dict[str, dict[str, float]] = {}
+
+    def __call__(self, parameter: str, values: Iterable[Any], make: Callable[[Any], OnlineSettings]) -> pd.DataFrame:
+        """One row per value: ``{parameter: value, **mean metrics}``; ``make(value)`` gives the settings."""
+        import pandas as pd
+
+        from semstruct.data.synth.plane_fragments import fragment_views
+        from semstruct.methods.planarnerf.runs import run_and_score
+
+        out_rows = []
+        for value in values:
+            settings = make(value)
+            key = repr(settings)
+            if key not in self.cache:
+                scores = [
+                    run_and_score(fragment_views(r), settings, room=r, threshold=self.threshold, mesh_resolution=self.mesh_resolution).row()
+                    for r in self.rooms
+                ]
+                self.cache[key] = pd.DataFrame(scores).mean().to_dict()
+            out_rows.append({parameter: value, **self.cache[key]})
+        return pd.DataFrame(out_rows)

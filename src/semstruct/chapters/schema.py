@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, Self
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo
 
@@ -56,3 +57,12 @@ class ChapterParams(BaseModel):
 
     seed: int = Field(0, ge=0, description="seed of every random draw in the chapter")
 
+    @classmethod
+    def from_namespace(cls, namespace: Mapping[str, Any], root: str | Path | None = None) -> Self:
+        """The validated parameters among the names of ``namespace`` (a notebook's ``globals()``).
+
+        Other names are ignored; ``root`` resolves relative paths as in :mod:`semstruct.config`
+        (default: the working directory, the repository root when a notebook runs).
+        """
+        values = {name: namespace[name] for name in cls.model_fields if name in namespace}
+        return cls.model_validate(values, context=None if root is None else {"root": Path(root)})

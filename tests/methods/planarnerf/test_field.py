@@ -1,5 +1,6 @@
 """Tests of semstruct.methods.planarnerf.field (PlanarNeRF field, Eqs. (3.2)–(3.5))."""
 
+import planarnerf_settings
 import pytest
 import torch
 from torch import nn
@@ -17,7 +18,7 @@ from semstruct.methods.planarnerf.field import (
 )
 
 TR = 0.1
-SMALL = PlanarNeRFConfig(levels=6, log2_table=11, base_resolution=4, voxel_sdf=32)
+SMALL = planarnerf_settings.field(levels=6, log2_table=11, base_resolution=4, voxel_sdf=32)
 UNIT = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
 
 
@@ -153,7 +154,7 @@ def test_fit_single_plane_sdf():
     """200 Adam steps on the SDF and free-space losses of rays looking at the plane z = 0.3."""
     torch.manual_seed(0)
     gen = torch.Generator().manual_seed(0)
-    cfg = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=4, voxel_sdf=64)
+    cfg = planarnerf_settings.field(levels=8, log2_table=12, base_resolution=4, voxel_sdf=64)
     f = PlanarNeRFField(UNIT, n_planes=2, config=cfg)
     opt = torch.optim.Adam(
         [{"params": f.grid.parameters(), "eps": 1e-15}, {"params": [*f.sdf_net.parameters(), *f.color_net.parameters()]}],

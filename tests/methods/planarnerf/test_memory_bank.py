@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from planarnerf_settings import FITTER
 
 from semstruct.geometry.planes import fit_plane_lstsq
 from semstruct.methods.planarnerf.memory_bank import (
@@ -271,7 +272,7 @@ def test_bank_gives_fitter_planes_consistent_labels_across_frames():
             nrm.append(np.tile(p[:3], (60, 1)))
             gt_lab.append(np.full(60, k))
         pts, nrm, gt_lab = np.concatenate(pts), np.concatenate(nrm), np.concatenate(gt_lab)
-        planes, fit_labels = lightweight_plane_fit(pts, nrm, seed)
+        planes, fit_labels = lightweight_plane_fit(pts, nrm, seed, FITTER)
         labels = bank.update_from_fit(pts, planes, fit_labels)
         per_frame.append([np.bincount(labels[gt_lab == k]).argmax() for k in range(3)])
     assert per_frame[0] == per_frame[1]

@@ -1,9 +1,9 @@
 """Tests of semstruct.methods.planarnerf.mesh.cull_to_views and semstruct.methods.planarnerf.views."""
 
 import numpy as np
+import planarnerf_settings
 import torch
 
-from semstruct.methods.planarnerf.field import PlanarNeRFConfig
 from semstruct.methods.planarnerf.mesh import cull_to_views
 from semstruct.methods.planarnerf.views import render_field_view
 
@@ -62,7 +62,7 @@ class PlaneField(torch.nn.Module):
 
     def __init__(self):
         super().__init__()
-        self.config = PlanarNeRFConfig()
+        self.config = planarnerf_settings.field()
         self.block_plane_gradients = True
 
     def forward(self, x):

@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import planarnerf_settings
 import pytest
 import torch
 from torch import nn
@@ -10,19 +11,17 @@ from torch import nn
 from semstruct.data.synth.plane_views import random_room_views
 from semstruct.geometry.camera import backproject
 from semstruct.methods.planarnerf.evaluation import evaluate_mesh
-from semstruct.methods.planarnerf.field import PlanarNeRFConfig
 from semstruct.methods.planarnerf.memory_bank import PlaneMemoryBank
 from semstruct.methods.planarnerf.mesh import extract_mesh
 from semstruct.methods.planarnerf.online import (
-    OnlineSettings,
     PlaneClassMap,
     frame_rays,
     run_online,
 )
 from semstruct.types.room_views import RoomViews
 
-SMALL = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0.1)
-FAST = OnlineSettings(iterations_per_frame=4, rays=256, keyframe_every=2, n_samples=16, field_config=SMALL)
+SMALL = planarnerf_settings.field(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0.1)
+FAST = planarnerf_settings.online(iterations_per_frame=4, rays=256, keyframe_every=2, n_samples=16, field_config=SMALL)
 
 
 pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
@@ -194,4 +193,4 @@ def test_block_plane_gradients_reaches_the_field(views, block):
 )
 def test_settings_validation_names_the_field(name, value):
     with pytest.raises(ValueError, match=f"OnlineSettings.{name}"):
-        OnlineSettings(**{name: value})
+        dataclasses.replace(FAST, **{name: value})

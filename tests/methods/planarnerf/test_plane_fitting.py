@@ -7,7 +7,9 @@ import pyransac3d
 import pytest
 
 from semstruct.geometry.planes import canonical_plane, planes_from_labels
-from semstruct.methods.planarnerf.plane_fitting import FitterParams, lightweight_plane_fit
+from planarnerf_settings import FITTER
+
+from semstruct.methods.planarnerf.plane_fitting import lightweight_plane_fit
 
 ROOM = (4.0, 5.0, 3.0)
 
@@ -87,28 +89,28 @@ def _repeated_pyransac3d(points, thresh, max_iteration, min_points, seed):
     return labels
 
 
-def test_default_params_are_planarnerf_values():
-    p = FitterParams()
+def test_chapter_params_are_planarnerf_values():
+    p = FITTER
     assert (p.n_min, p.epsilon, p.epsilon_cluster, p.tau_n, p.p_hat) == (1, 0.02, 1.0, 0.7, 0.3)
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.epsilon = 0.1
     for bad in ({"n_min": 0}, {"epsilon": -1.0}, {"epsilon_cluster": 0.0}, {"tau_n": 1.5}, {"p_hat": 1.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
-            FitterParams(**bad)
+            dataclasses.replace(FITTER, **bad)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_recovers_every_wall_of_a_sparse_box_room(seed):
     rng = np.random.default_rng(seed)
     pts, nrm, gt, truth = _box_room(rng)
-    planes, labels = lightweight_plane_fit(pts, nrm, rng)
+    planes, labels = lightweight_plane_fit(pts, nrm, rng, FITTER)
     for t in truth:
         assert any(_angle_deg(f[:3], t[:3]) < 2.0 and abs(f[3] - t[3]) < 0.01 for f in planes), t
     assert _voi(gt, labels) < 0.15
 
 
 def test_labels_are_consistent_with_planes():
-    params = FitterParams()
+    params = FITTER
     pts, nrm, _, _ = _box_room(np.random.default_rng(3))
     planes, labels = lightweight_plane_fit(pts, nrm, 3, params)
     assert labels.dtype == np.int64 and labels.shape == (len(pts),)
@@ -133,14 +135,14 @@ def test_connectivity_splits_separated_coplanar_patches(n):
     a, na = _patch(rng, [0.0, 0.0, 0.0], [0, 0, 1], 0.5, n)
     b, nb = _patch(rng, [3.0, 0.0, 0.0], [0, 0, 1], 0.5, n)
     pts, nrm = np.vstack([a, b]), np.vstack([na, nb])
-    planes, labels = lightweight_plane_fit(pts, nrm, rng, FitterParams(epsilon_cluster=0.3))
+    planes, labels = lightweight_plane_fit(pts, nrm, rng, dataclasses.replace(FITTER, epsilon_cluster=0.3))
     assert len(planes) == 2
     for plane in planes:
         assert _angle_deg(plane[:3], [0, 0, 1]) < 1.0 and abs(plane[3]) < 0.005
     assert len(np.unique(labels[:n])) == 1 and len(np.unique(labels[n:])) == 1
     assert labels[0] != labels[n] and labels.all()
     # With a connectivity radius larger than the gap both patches are one plane.
-    planes, labels = lightweight_plane_fit(pts, nrm, rng, FitterParams(epsilon_cluster=3.0))
+    planes, labels = lightweight_plane_fit(pts, nrm, rng, dataclasses.replace(FITTER, epsilon_cluster=3.0))
     assert len(planes) == 1 and (labels == 1).all()
 
 
@@ -149,18 +151,18 @@ def test_respects_n_min():
     floor, nf = _patch(rng, [0, 0, 0], [0, 0, 1], 1.0, 300)
     small, ns = _patch(rng, [0, 0, 1.5], [1, 1, 0], 0.2, 25)
     pts, nrm = np.vstack([floor, small]), np.vstack([nf, ns])
-    planes, labels = lightweight_plane_fit(pts, nrm, rng, FitterParams(n_min=10))
+    planes, labels = lightweight_plane_fit(pts, nrm, rng, dataclasses.replace(FITTER, n_min=10))
     assert len(planes) == 2 and (np.bincount(labels)[1:] >= 10).all()
-    planes, labels = lightweight_plane_fit(pts, nrm, rng, FitterParams(n_min=50))
+    planes, labels = lightweight_plane_fit(pts, nrm, rng, dataclasses.replace(FITTER, n_min=50))
     assert len(planes) == 1 and (labels[:300] == 1).all() and not labels[300:].any()
-    planes, labels = lightweight_plane_fit(pts[:5], nrm[:5], rng, FitterParams(n_min=50))
+    planes, labels = lightweight_plane_fit(pts[:5], nrm[:5], rng, dataclasses.replace(FITTER, n_min=50))
     assert planes.shape == (0, 4) and not labels.any()
 
 
 def test_is_deterministic_per_seed():
     pts, nrm, _, _ = _box_room(np.random.default_rng(6))
-    a = lightweight_plane_fit(pts, nrm, 11)
-    b = lightweight_plane_fit(pts, nrm, np.random.default_rng(11))
+    a = lightweight_plane_fit(pts, nrm, 11, FITTER)
+    b = lightweight_plane_fit(pts, nrm, np.random.default_rng(11), FITTER)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
 
@@ -170,17 +172,17 @@ def test_segments_at_least_as_well_as_repeated_pyransac3d():
     for seed in range(3):
         rng = np.random.default_rng(100 + seed)
         pts, nrm, gt, _ = _box_room(rng)
-        ours.append(_voi(gt, lightweight_plane_fit(pts, nrm, rng)[1]))
+        ours.append(_voi(gt, lightweight_plane_fit(pts, nrm, rng, FITTER)[1]))
         peer.append(_voi(gt, _repeated_pyransac3d(pts, 0.02, 1000, min_points=20, seed=seed)))
     assert np.mean(ours) <= np.mean(peer)
 
 
 def test_768_point_call_time(record_property):
     pts, nrm, _, _ = _box_room(np.random.default_rng(7))
-    lightweight_plane_fit(pts, nrm, 0)
+    lightweight_plane_fit(pts, nrm, 0, FITTER)
     start = time.perf_counter()
     for seed in range(20):
-        lightweight_plane_fit(pts, nrm, seed)
+        lightweight_plane_fit(pts, nrm, seed, FITTER)
     ms = (time.perf_counter() - start) / 20 * 1e3
     record_property("lightweight_plane_fit_ms_768", ms)
     # Speed targets live in benchmarks/bench_plane_fitting.py; this only guards against
@@ -191,14 +193,14 @@ def test_768_point_call_time(record_property):
 def test_validates_inputs():
     pts, nrm, _, _ = _box_room(np.random.default_rng(8), n=50)
     with pytest.raises(ValueError, match=r"points must have shape \(N, 3\)"):
-        lightweight_plane_fit(pts[:, :2], nrm, 0)
+        lightweight_plane_fit(pts[:, :2], nrm, 0, FITTER)
     with pytest.raises(ValueError, match="normals must have the shape"):
-        lightweight_plane_fit(pts, nrm[:-1], 0)
+        lightweight_plane_fit(pts, nrm[:-1], 0, FITTER)
     with pytest.raises(ValueError, match="points must be finite"):
-        lightweight_plane_fit(np.where(np.eye(50, 3, dtype=bool), np.nan, pts), nrm, 0)
+        lightweight_plane_fit(np.where(np.eye(50, 3, dtype=bool), np.nan, pts), nrm, 0, FITTER)
     with pytest.raises(ValueError, match="normals must be finite"):
-        lightweight_plane_fit(pts, np.full_like(nrm, np.inf), 0)
+        lightweight_plane_fit(pts, np.full_like(nrm, np.inf), 0, FITTER)
     with pytest.raises(ValueError, match="non-zero"):
-        lightweight_plane_fit(pts, np.zeros_like(nrm), 0)
+        lightweight_plane_fit(pts, np.zeros_like(nrm), 0, FITTER)
     with pytest.raises(ValueError, match="FitterParams"):
         lightweight_plane_fit(pts, nrm, 0, {"epsilon": 0.02})

@@ -3,21 +3,20 @@
 import dataclasses
 
 import numpy as np
+import planarnerf_settings
 import pytest
 
 from semstruct.data.formats.replica import read_replica_scene, write_replica_scene
 from semstruct.data.synth.plane_fragments import fragment_views, make_fragment_set
 from semstruct.data.synth.plane_views import random_room_views
 from semstruct.methods.planarnerf.evaluation import evaluate_on_room
-from semstruct.methods.planarnerf.field import PlanarNeRFConfig
-from semstruct.methods.planarnerf.online import OnlineSettings, run_online
-from semstruct.methods.planarnerf.plane_fitting import FitterParams
+from semstruct.methods.planarnerf.online import run_online
 from semstruct.methods.planarnerf.runs import depth_bounds, rgbd_scene_views, run_and_score
-from semstruct.methods.planarnerf.tracking import TrackingSettings, ate_rmse
+from semstruct.methods.planarnerf.tracking import ate_rmse
 from semstruct.types.fragments import FragmentSettings
 
-SMALL = PlanarNeRFConfig(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0.1)
-FAST = OnlineSettings(iterations_per_frame=3, rays=256, keyframe_every=2, n_samples=12, field_config=SMALL)
+SMALL = planarnerf_settings.field(levels=8, log2_table=12, base_resolution=8, voxel_sdf=0.1)
+FAST = planarnerf_settings.online(iterations_per_frame=3, rays=256, keyframe_every=2, n_samples=12, field_config=SMALL)
 
 
 pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
@@ -81,8 +80,8 @@ def test_tracking_in_the_loop_keeps_frame_zero_and_follows_the_walk():
     views = random_room_views(np.random.default_rng(4), 8, 48, 36)
 
     def run(iterations):
-        tracker = TrackingSettings(iterations=iterations, rays=512, n_samples=12, lr_rot=3e-3, lr_trans=3e-3)
-        settings = dataclasses.replace(FAST, iterations_per_frame=6, first_frame_iterations=60, tracking=tracker, fitter=FitterParams())
+        tracker = planarnerf_settings.tracking(iterations=iterations, rays=512, n_samples=12, lr_rot=3e-3, lr_trans=3e-3)
+        settings = dataclasses.replace(FAST, iterations_per_frame=6, first_frame_iterations=60, tracking=tracker, fitter=planarnerf_settings.FITTER)
         return run_online(views, settings, progress=False)
 
     result = run(20)

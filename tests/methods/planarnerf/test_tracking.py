@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import planarnerf_settings
 import pytest
 import torch
 from scipy.linalg import expm
@@ -11,7 +12,6 @@ from torch import nn
 
 from semstruct.methods.planarnerf.field import PlanarNeRFConfig, PlanarNeRFField
 from semstruct.methods.planarnerf.tracking import (
-    TrackingSettings,
     ate_rmse,
     pose_from_parameters,
     pose_parameters,
@@ -164,7 +164,7 @@ def test_ate_rmse_offsets_and_alignment():
 )
 def test_settings_validation_names_the_field(field, value):
     with pytest.raises(ValueError, match=rf"TrackingSettings\.{field} must be .*got {value!r}"):
-        TrackingSettings(**{field: value})
+        planarnerf_settings.tracking(**{field: value})
 
 
 def _perturbed(pose, rng, metres, degrees):
@@ -188,7 +188,7 @@ def test_track_frame_recovers_a_perturbed_pose_in_the_box_room():
     assert t0 == pytest.approx(0.03) and r0 == pytest.approx(2.0)
 
     field = BoxRoom()
-    settings = TrackingSettings(iterations=60, rays=512, lr_rot=3e-3, lr_trans=3e-3)
+    settings = planarnerf_settings.tracking(iterations=60, rays=512, lr_rot=3e-3, lr_trans=3e-3)
     pose, losses = track_frame(
         field, cam, rgb, depth, init, settings, near=0.05, far=6.0, generator=torch.Generator().manual_seed(0)
     )
@@ -215,7 +215,7 @@ def test_tracking_a_sequence_with_coslam_defaults_beats_the_motion_model_alone()
     tracked, predicted = [gt[0], gt[1]], [gt[0], gt[1]]
     for k in range(2, 10):
         cam, rgb, depth = _render_box(gt[k], **WIDE)
-        pose, _ = track_frame(field, cam, rgb, depth, predict_pose(np.stack(tracked)), near=0.05, far=6.0, generator=gen)
+        pose, _ = track_frame(field, cam, rgb, depth, predict_pose(np.stack(tracked)), planarnerf_settings.tracking(), near=0.05, far=6.0, generator=gen)
         tracked.append(pose)
         predicted.append(predict_pose(np.stack(predicted)))
     ate_tracked, ate_model = ate_rmse(np.stack(tracked), gt), ate_rmse(np.stack(predicted), gt)
@@ -223,7 +223,7 @@ def test_tracking_a_sequence_with_coslam_defaults_beats_the_motion_model_alone()
 
 
 def test_track_frame_freezes_a_planarnerf_field_and_keeps_the_first_pose_with_one_iteration():
-    field = PlanarNeRFField(np.stack([LO, HI]), 4, PlanarNeRFConfig(levels=4, log2_table=10, base_resolution=4, voxel_sdf=0.5))
+    field = PlanarNeRFField(np.stack([LO, HI]), 4, planarnerf_settings.field(levels=4, log2_table=10, base_resolution=4, voxel_sdf=0.5))
     field.color_net[0].weight.requires_grad_(False)  # a caller's own freezing must survive
     before = {k: v.clone() for k, v in field.state_dict().items()}
     flags = [p.requires_grad for p in field.parameters()]
@@ -231,7 +231,7 @@ def test_track_frame_freezes_a_planarnerf_field_and_keeps_the_first_pose_with_on
     cam, rgb, depth = _render_box(gt, 16, 12, 8.0)
     depth[::3] = 0.0  # pixels without depth are never drawn
 
-    fast = TrackingSettings(iterations=3, rays=64, n_samples=8)
+    fast = planarnerf_settings.tracking(iterations=3, rays=64, n_samples=8)
     pose, losses = track_frame(field, cam, rgb, depth, gt, fast, near=0.05, far=6.0)
     assert len(losses) == 3 and np.isfinite(losses).all()
     np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-12)

@@ -48,16 +48,17 @@ __all__ = [
 DEFAULT_LOSS_WEIGHTS: dict[str, float] = {"rgb": 5.0, "depth": 0.1, "sdf": 1000.0, "fs": 10.0, "smooth": 0.0, "plane": 1.0}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PlanarNeRFConfig:
     """Hyper-parameters of the field; defaults are Co-SLAM's Replica/ScanNet configs unless noted.
 
     ``voxel_sdf`` gives the finest hash-grid resolution ``max extent / voxel_sdf`` (values
     above 10 are taken as the resolution itself), as Co-SLAM's ``get_resolution``.
-    ``log2_table`` 14 is smaller than Co-SLAM's 16–19, for CPU.
+    ``log2_table`` 14 is smaller than Co-SLAM's 16–19, for CPU. ``trunc`` (SDF truncation, metres;
+    Co-SLAM 0.1) has no default: Chapter 3's comes from :func:`semstruct.chapters.ch3_planarnerf.field_config`.
     """
 
-    trunc: float = 0.1
+    trunc: float
     sc_factor: float = 1.0
     n_bins: int = 16
     levels: int = 16
@@ -123,16 +124,16 @@ class PlanarNeRFField(nn.Module):
         Scene box (min row, max row) that normalises the points for both encodings.
     n_planes : int
         ``C``, the number of plane classes of the plane MLP.
-    config : PlanarNeRFConfig, optional
+    config : PlanarNeRFConfig
 
     ``self.block_plane_gradients`` (from the config, may be changed later) detaches the
     geometry feature at the plane MLP's input and, in :func:`render_rays`, the weights of
     Eq. (3.4).
     """
 
-    def __init__(self, bounds, n_planes: int, config: PlanarNeRFConfig | None = None):
+    def __init__(self, bounds, n_planes: int, config: PlanarNeRFConfig):
         super().__init__()
-        cfg = config or PlanarNeRFConfig()
+        cfg = config
         self.config, self.n_planes = cfg, int(n_planes)
         self.block_plane_gradients = cfg.block_plane_gradients
         b = torch.as_tensor(bounds, dtype=torch.float32).reshape(2, 3)

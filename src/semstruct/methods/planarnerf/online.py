@@ -72,9 +72,12 @@ __all__ = [
 LABEL_MODES = ("supervised", "self_supervised")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OnlineSettings:
-    """Settings of :func:`run_online`.
+    """Settings of :func:`run_online`; Chapter 3's come from :func:`semstruct.chapters.ch3_planarnerf.online_settings`.
+
+    Only the fields that are no chapter parameter (``current_frame_share``, ``near``, ``far``,
+    ``loss_weights``) have defaults.
 
     Attributes
     ----------
@@ -103,7 +106,7 @@ class OnlineSettings:
     labels : {"supervised", "self_supervised"}
         PlanarNeRF-S or PlanarNeRF-SS.
     fitter : FitterParams
-        Θ of Eq. (3.6) (defaults of §3.4.4).
+        Θ of Eq. (3.6) (PlanarNeRF's values: §3.4.4).
     similarity, tau_dist, psi
         Memory bank of §3.3.5 (Eq. (3.8), τ_dist 0.1, ψ of Eq. (3.9); see
         :class:`~semstruct.methods.planarnerf.memory_bank.PlaneMemoryBank` on ψ).
@@ -113,31 +116,31 @@ class OnlineSettings:
         Track every frame after the first against the map (``None``: GT poses).
     n_planes : int
         ``C``, classes of the plane MLP; labels beyond ``C`` are ignored (−1).
-    field_config : PlanarNeRFConfig or None
+    field_config : PlanarNeRFConfig
         Field hyper-parameters (its ``block_plane_gradients`` is overridden by the one here).
     seed : int
     """
 
-    iterations_per_frame: int = 10
-    first_frame_iterations: int | None = None
-    rays: int = 768
-    keyframe_every: int = 5
+    iterations_per_frame: int
+    first_frame_iterations: int | None
+    rays: int
+    keyframe_every: int
     current_frame_share: float = 0.25
-    n_samples: int = 32
+    n_samples: int
     near: float = 0.05
     far: float | None = None
-    lr: float = 0.01
+    lr: float
     loss_weights: Mapping[str, float] = dataclass_field(default_factory=dict)
-    labels: str = "self_supervised"
-    fitter: FitterParams = FitterParams()
-    similarity: str = "points_to_plane"
-    tau_dist: float = 0.1
-    psi: float = 0.9
-    block_plane_gradients: bool = True
-    n_planes: int = 32
-    field_config: PlanarNeRFConfig | None = None
-    tracking: TrackingSettings | None = None
-    seed: int = 0
+    labels: str
+    fitter: FitterParams
+    similarity: str
+    tau_dist: float
+    psi: float
+    block_plane_gradients: bool
+    n_planes: int
+    field_config: PlanarNeRFConfig
+    tracking: TrackingSettings | None
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("iterations_per_frame", "rays", "keyframe_every", "n_samples", "n_planes"):
@@ -166,6 +169,8 @@ class OnlineSettings:
             raise ValueError(f"OnlineSettings.labels must be one of {LABEL_MODES}, got {self.labels!r}")
         if not isinstance(self.fitter, FitterParams):
             raise ValueError(f"OnlineSettings.fitter must be a FitterParams, got {type(self.fitter).__name__}")
+        if not isinstance(self.field_config, PlanarNeRFConfig):
+            raise ValueError(f"OnlineSettings.field_config must be a PlanarNeRFConfig, got {type(self.field_config).__name__}")
         if self.similarity not in SIMILARITIES:
             raise ValueError(f"OnlineSettings.similarity must be one of {SIMILARITIES}, got {self.similarity!r}")
         if not (np.isfinite(self.tau_dist) and self.tau_dist > 0):
@@ -365,7 +370,7 @@ def _sample_pixels(
 
 def run_online(
     views: RoomViews,
-    settings: OnlineSettings = OnlineSettings(),
+    settings: OnlineSettings,
     *,
     bounds: np.ndarray | None = None,
     progress: bool = True,
@@ -398,8 +403,7 @@ def run_online(
     gen = torch.Generator().manual_seed(settings.seed)
     box = _default_bounds(views) if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3)
     far = settings.far if settings.far is not None else float(np.linalg.norm(box[1] - box[0]))
-    cfg = settings.field_config or PlanarNeRFConfig()
-    cfg = dataclasses.replace(cfg, block_plane_gradients=settings.block_plane_gradients)
+    cfg = dataclasses.replace(settings.field_config, block_plane_gradients=settings.block_plane_gradients)
     field = PlanarNeRFField(box, settings.n_planes, cfg)
     optimizer = torch.optim.Adam(field.parameters(), lr=settings.lr, betas=(0.9, 0.99), eps=1e-15)
     weights = {**DEFAULT_LOSS_WEIGHTS, **settings.loss_weights}

@@ -45,9 +45,9 @@ _MAX_CANDIDATES = 4096
 _DENSE_LIMIT = 2048
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FitterParams:
-    """Θ of Eq. (3.6), with PlanarNeRF's values (§3.4.4, Fig. 3.8).
+    """Θ of Eq. (3.6); Chapter 3's values come from :func:`semstruct.chapters.ch3_planarnerf.fitter_params`.
 
     Attributes
     ----------
@@ -65,11 +65,11 @@ class FitterParams:
         Probability of missing the largest plane at an extraction.
     """
 
-    n_min: int = 1
-    epsilon: float = 0.02
-    epsilon_cluster: float = 1.0
-    tau_n: float = 0.7
-    p_hat: float = 0.3
+    n_min: int
+    epsilon: float
+    epsilon_cluster: float
+    tau_n: float
+    p_hat: float
 
     def __post_init__(self) -> None:
         if int(self.n_min) != self.n_min or self.n_min < 1:
@@ -251,7 +251,7 @@ def lightweight_plane_fit(
     points: np.ndarray,
     normals: np.ndarray,
     rng: np.random.Generator | int | None,
-    params: FitterParams = FitterParams(),
+    params: FitterParams,
 ) -> tuple[np.ndarray, np.ndarray]:
     """f_Θ of Eq. (3.6): planes and their points from a sparse oriented point set.
 
@@ -264,7 +264,7 @@ def lightweight_plane_fit(
     rng : numpy.random.Generator or int or None
         Randomness source (an int is a seed); the same seed gives the same result.
     params : FitterParams
-        Θ = {n_min, ε, ε_cluster, τ_n, p̂}; defaults are PlanarNeRF's (§3.4.4).
+        Θ = {n_min, ε, ε_cluster, τ_n, p̂} (PlanarNeRF's are those of §3.4.4).
 
     Returns
     -------

@@ -24,7 +24,6 @@ from semstruct.core.resource_usage import measure
 from semstruct.data.formats.rgbd_frames import RGBDFrames
 from semstruct.geometry.camera import backproject
 from semstruct.methods.planarnerf.evaluation import evaluate_mesh, evaluate_on_room
-from semstruct.methods.planarnerf.field import PlanarNeRFConfig
 from semstruct.methods.planarnerf.mesh import cull_to_views, extract_mesh
 from semstruct.methods.planarnerf.online import OnlineResult, OnlineSettings, run_online
 from semstruct.types.fragments import FragmentScene
@@ -91,7 +90,7 @@ def run_and_score(
         result = run_online(views, settings, bounds=bounds, progress=progress, frame_limit=frame_limit, on_frame=on_frame)
     used = np.arange(result.n_frames)
     vertices, faces, labels = extract_mesh(result.field, result.bounds, mesh_resolution)
-    trunc = (settings.field_config or PlanarNeRFConfig()).trunc
+    trunc = settings.field_config.trunc
     vertices, faces, labels = cull_to_views(
         vertices, faces, labels, views.K, views.poses[used], np.stack([views.frames[i].depth for i in used]), margin=trunc
     )

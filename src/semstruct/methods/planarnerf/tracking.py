@@ -35,12 +35,12 @@ from semstruct.methods.planarnerf.field import DEFAULT_LOSS_WEIGHTS, depth_guide
 __all__ = ["TrackingSettings", "pose_parameters", "pose_from_parameters", "predict_pose", "track_frame", "ate_rmse"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TrackingSettings:
-    """Settings of :func:`track_frame`; defaults from Co-SLAM's ``tracking:`` section.
+    """Settings of :func:`track_frame`; Chapter 3's come from :func:`semstruct.chapters.ch3_planarnerf.tracking_settings`.
 
     Co-SLAM ``configs/Replica/replica.yaml`` and ``configs/ScanNet/scannet.yaml`` agree on
-    every value taken here (``iter`` 10, ``sample`` 1024, ``lr_rot`` = ``lr_trans`` = 0.001,
+    the values cited below (``iter`` 10, ``sample`` 1024, ``lr_rot`` = ``lr_trans`` = 0.001,
     ``const_speed: True``). They fit our walkthroughs
     (:func:`~semstruct.data.synth.trajectories.walkthrough`, 0.3 m/s at 10 fps, 3 cm and
     ~1.5° between frames): the constant-velocity prediction is off by 2–3 mm and ~0.2°
@@ -71,11 +71,11 @@ class TrackingSettings:
     10 iterations and is not implemented.
     """
 
-    iterations: int = 10
-    rays: int = 1024
-    lr_rot: float = 1e-3
-    lr_trans: float = 1e-3
-    n_samples: int = 32
+    iterations: int
+    rays: int
+    lr_rot: float
+    lr_trans: float
+    n_samples: int
     const_speed: bool = True
 
     def __post_init__(self) -> None:
@@ -177,7 +177,7 @@ def track_frame(
     rgb,
     depth,
     init_pose,
-    settings: TrackingSettings = TrackingSettings(),
+    settings: TrackingSettings,
     *,
     near: float,
     far: float,
