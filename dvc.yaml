@@ -8,7 +8,9 @@ stages:
     cmd: semstruct run ch2_uniplane
     deps:
       - notebooks/ch2_uniplane.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch2_uniplane.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
       - src/semstruct/core
@@ -49,7 +51,9 @@ stages:
     cmd: semstruct run ch3_planarnerf
     deps:
       - notebooks/ch3_planarnerf.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch3_planarnerf.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
@@ -92,7 +96,9 @@ stages:
     cmd: semstruct run ch4_orientdream
     deps:
       - notebooks/ch4_orientdream.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch4_orientdream.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/orientdream
       - src/semstruct/core
       - src/semstruct/types
@@ -133,7 +139,9 @@ stages:
     cmd: semstruct run ch5_ea3d
     deps:
       - notebooks/ch5_ea3d.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch5_ea3d.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/ea3d
       - src/semstruct/methods/orientdream
       - src/semstruct/core
@@ -176,7 +184,9 @@ stages:
     cmd: semstruct run ch7_wireframes
     deps:
       - notebooks/ch7_wireframes.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch7_wireframes.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/wireframes
       - src/semstruct/core
       - src/semstruct/types
@@ -215,7 +225,9 @@ stages:
     cmd: semstruct run ch7_omniplane
     deps:
       - notebooks/ch7_omniplane.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch7_omniplane.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
@@ -254,7 +266,9 @@ stages:
     cmd: semstruct run ch6_cuts
     deps:
       - notebooks/ch6_cuts.ipynb
-      - src/semstruct/chapters
+      - src/semstruct/chapters/ch6_cuts.py
+      - src/semstruct/chapters/schema.py
+      - src/semstruct/chapters/__init__.py
       - src/semstruct/methods/cuts
       - src/semstruct/core
       - src/semstruct/types

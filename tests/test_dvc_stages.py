@@ -39,16 +39,22 @@ def notebook_imports(chapter: str) -> set[str]:
     return found
 
 
-def closure(start: set[str]) -> set[str]:
-    """``start`` and everything it imports; a package imports all its modules (method APIs load them lazily)."""
+def closure(start: set[str], chapter: str | None = None) -> set[str]:
+    """``start`` and everything it imports.
+
+    A method package counts as importing all its modules (its API loads them lazily). The
+    chapter registry imports every chapter's schema to validate ``params.yaml``; another
+    chapter's module is not followed, since validating its parameters runs none of its code.
+    """
     seen, todo = set(), list(start)
     while todo:
         m = todo.pop()
-        if m not in seen:
-            seen.add(m)
-            todo.extend(GRAPH.get(m, ()))
-            if MODULES[m].name == "__init__.py" and m != "semstruct":
-                todo.extend(n for n in MODULES if n.startswith(m + "."))
+        if m in seen or (m.startswith("semstruct.chapters") and m not in {"semstruct.chapters.schema", f"semstruct.chapters.{chapter}"}):
+            continue
+        seen.add(m)
+        todo.extend(GRAPH.get(m, ()))
+        if m.startswith("semstruct.methods.") and MODULES[m].name == "__init__.py":
+            todo.extend(n for n in MODULES if n.startswith(m + "."))
     return seen
 
 
@@ -56,14 +62,14 @@ def method_packages(modules: set[str]) -> set[str]:
     return {f"src/semstruct/methods/{m.split('.')[2]}" for m in modules if m.startswith("semstruct.methods.")}
 
 
-def chapter_module(chapter: str) -> str:
-    own = ROOT / "src/semstruct/chapters" / f"{chapter}.py"
-    return str(own.relative_to(ROOT)) if own.exists() else "src/semstruct/chapters"
+def chapter_modules(chapter: str) -> set[str]:
+    """The registry, the shared schema and the chapter's own module."""
+    return {f"src/semstruct/chapters/{name}.py" for name in ("__init__", "schema", chapter)}
 
 
 def expected_code_deps(chapter: str) -> set[str]:
-    runs = closure(notebook_imports(chapter) | {f"semstruct.chapters.{chapter}"} & set(MODULES))
-    return method_packages(runs) | {chapter_module(chapter), *RUNNER, *(f"src/semstruct/{layer}" for layer in SHARED)}
+    runs = closure(notebook_imports(chapter) | {f"semstruct.chapters.{chapter}"}, chapter)
+    return method_packages(runs) | chapter_modules(chapter) | {*RUNNER, *(f"src/semstruct/{layer}" for layer in SHARED)}
 
 
 @pytest.mark.parametrize("chapter", sorted(CHAPTERS))
@@ -88,6 +94,11 @@ def test_every_profile_has_a_row_per_chapter():
 
 def test_method_closure_sees_through_notebook_imports():
     """Chapter 3 runs Chapter 2's saved networks, so its stage needs UniPlane's code (and PlanarRecon's, its baseline)."""
-    assert method_packages(closure(notebook_imports("ch3_planarnerf"))) >= {
+    assert method_packages(closure(notebook_imports("ch3_planarnerf"), "ch3_planarnerf")) >= {
         "src/semstruct/methods/planarnerf", "src/semstruct/methods/uniplane", "src/semstruct/methods/planarrecon"}
-    assert method_packages(closure(notebook_imports("ch6_cuts"))) == {"src/semstruct/methods/cuts"}
+    assert method_packages(closure(notebook_imports("ch6_cuts"), "ch6_cuts")) == {"src/semstruct/methods/cuts"}
+
+
+def test_another_chapters_module_is_not_followed():
+    """Chapter 6's stage validates Chapter 3's parameters through the registry but runs no PlanarNeRF code."""
+    assert "semstruct.chapters.ch3_planarnerf" not in closure({"semstruct.chapters"}, "ch6_cuts")
