@@ -1,1 +1,1 @@
-"""Reusable networks and losses (hash grid, MnasNet, R3D, text encoder, DMTet, object field, evaluators)."""
+"""Reusable networks and losses (hash grid, MnasNet, R3D, guided UNet, text encoder, DMTet, object field, evaluators)."""

@@ -150,7 +150,7 @@ def test_text_prompt_goes_through_the_grounder_box(sam, images, monkeypatch):
         calls.append((g, text, resolution))
         return box
 
-    monkeypatch.setattr("semstruct.methods.ea3d.segmenter.ground_boxes", fake_ground)
+    monkeypatch.setattr("semstruct.methods.ea3d.segmenter.prompts.ground_boxes", fake_ground)
     seg = SamSegmenter(sam, grounder)
     np.testing.assert_array_equal(seg.segment(images, text="hat"), seg.segment(images, boxes=box))
     assert calls == [(grounder, "hat", None)]

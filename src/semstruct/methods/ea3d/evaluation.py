@@ -28,7 +28,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from semstruct.core.resource_usage import median_seconds
 from semstruct.methods.ea3d.masks import max_along_ray, render_occupancy_masks
-from semstruct.methods.ea3d.segmenter import segment
+from semstruct.methods.ea3d.segmenter.inference import segment
 from semstruct.nn.object_field import ray_box, ray_samples, view_rays
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import cast_pixels, default_intrinsics

@@ -52,7 +52,8 @@ from semstruct.methods.ea3d.masks import (
     visible_part_labels,
 )
 from semstruct.methods.ea3d.object_field_fit import FieldFitSettings, fit_field_to_views, view_psnr
-from semstruct.methods.ea3d.segmenter import project_box_prompt, project_point_prompt, segment
+from semstruct.methods.ea3d.segmenter.inference import segment
+from semstruct.methods.ea3d.segmenter.projection import project_box_prompt, project_point_prompt
 from semstruct.methods.orientdream.text_to_3d import CameraRanges, SDSSettings, optimize_sds, text_guidance
 from semstruct.nn.contrastive_clip import clip_score
 from semstruct.nn.dmtet import DMTet, DMTetConfig, cube_tet_grid

@@ -38,7 +38,9 @@ import torch.nn.functional as F
 from PIL import Image
 
 from semstruct.core.checkpoint import checkpoint_contents, load_checkpoint
-from semstruct.methods.ea3d.segmenter import TextGrounder, _check_images, prepare_prompts
+from semstruct.methods.ea3d.segmenter.images import _check_images
+from semstruct.methods.ea3d.segmenter.networks import TextGrounder
+from semstruct.methods.ea3d.segmenter.prompts import prepare_prompts
 
 __all__ = ["SAM_MODEL_TYPES", "import_segment_anything", "load_sam", "SamSegmenter", "preprocess_shape"]
 
