@@ -86,8 +86,10 @@ def writable_dir(argument: str, value: str | Path, folder: Path) -> Path:
 def distinct_paths(paths: dict[str, Path | None]) -> None:
     """Refuse two arguments naming the same file (an output over an input, two outputs in one file).
 
-    Args:
-        paths: argument name → path (``None`` entries are skipped).
+    Parameters
+    ----------
+    paths : dict[str, Path or None]
+        argument name → path (``None`` entries are skipped).
     """
     seen: dict[Path, str] = {}
     for argument, path in paths.items():

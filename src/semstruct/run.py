@@ -64,16 +64,25 @@ def run_chapter(
 ) -> RunResult:
     """Validate parameters and execute one chapter notebook.
 
-    Args:
-        chapter: a key of :data:`semstruct.chapters.CHAPTERS`.
-        root: the repository root; the notebook runs with this as working directory.
-        profile: overrides the ``profile`` of ``params.yaml``.
-        params_file: defaults to ``<root>/params.yaml``.
-        progress: show papermill's per-cell progress bar.
+    Parameters
+    ----------
+    chapter : str
+        a key of :data:`semstruct.chapters.CHAPTERS`.
+    root : str or Path, optional
+        the repository root; the notebook runs with this as working directory.
+    profile : str, optional
+        overrides the ``profile`` of ``params.yaml``.
+    params_file : str or Path, optional
+        defaults to ``<root>/params.yaml``.
+    progress : bool, optional
+        show papermill's per-cell progress bar.
 
-    Raises:
-        ParamsError: the parameters are invalid (nothing is written).
-        ChapterFailed: a cell raised (the executed notebook and ``FAILED.txt`` are left).
+    Raises
+    ------
+    ParamsError
+        the parameters are invalid (nothing is written).
+    ChapterFailed
+        a cell raised (the executed notebook and ``FAILED.txt`` are left).
     """
     import papermill
     from papermill.exceptions import PapermillExecutionError

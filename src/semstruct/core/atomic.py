@@ -46,7 +46,9 @@ def atomic_outputs(*destinations: str | Path) -> Iterator[tuple[Path, ...]]:
     should a rename itself fail, the destinations already renamed are removed too, so the
     outputs never appear in part.
 
-    Yields:
+    Yields
+    ------
+    tuple[Path, ...]
         One temporary path per destination, in the same order.
     """
     destinations = tuple(Path(d) for d in destinations)

@@ -25,17 +25,25 @@ class CheckpointError(ValueError):
 def load_checkpoint(path: str | Path, what: str, *, fmt: str | None = None, keys: Sequence[str] = ()) -> dict[str, Any]:
     """``torch.load(path, map_location="cpu", weights_only=True)`` of a dict, checked against what the caller expects.
 
-    Args:
-        path: the model file (a state dict or a dict of configuration and state dicts).
-        what: the kind of file, for messages (``"cut model"``).
-        fmt: when given, the dict's ``"format"`` entry must equal it.
-        keys: entries the dict must hold.
+    Parameters
+    ----------
+    path : str or Path
+        the model file (a state dict or a dict of configuration and state dicts).
+    what : str
+        the kind of file, for messages (``"cut model"``).
+    fmt : str, optional
+        when given, the dict's ``"format"`` entry must equal it.
+    keys : Sequence[str], optional
+        entries the dict must hold.
 
-    Raises:
-        FileNotFoundError: naming ``path`` and ``what`` when it is not a file.
-        CheckpointError: naming ``path`` and ``what`` when the file is empty, truncated,
-            not a torch file, holds pickled objects other than tensors and containers, is
-            not a dict, or lacks ``fmt`` or ``keys``.
+    Raises
+    ------
+    FileNotFoundError
+        naming ``path`` and ``what`` when it is not a file.
+    CheckpointError
+        naming ``path`` and ``what`` when the file is empty, truncated,
+        not a torch file, holds pickled objects other than tensors and containers, is
+        not a dict, or lacks ``fmt`` or ``keys``.
     """
     import torch
 

@@ -65,9 +65,12 @@ def _restricted_load(stream: io.BufferedIOBase, path: Path) -> Any:
 def load_pickle(path: str | Path) -> Any:
     """Unpickle ``path`` with :class:`RestrictedUnpickler`.
 
-    Raises:
-        UnsafePickleError: naming the file and the first refused global.
-        ValueError: naming the file, when it is not a complete pickle.
+    Raises
+    ------
+    UnsafePickleError
+        naming the file and the first refused global.
+    ValueError
+        naming the file, when it is not a complete pickle.
     """
     path = Path(path)
     with path.open("rb") as stream:
@@ -81,10 +84,13 @@ def load_npy(path: str | Path) -> np.ndarray:
     here and, for an object dtype, the rest of the file (``np.save``'s pickle of the array)
     is read with the restricted one.
 
-    Raises:
-        UnsafePickleError: an object array names a refused global (the file is named).
-        ValueError: naming the file, when it is not a ``.npy`` array of format 1.0 or 2.0,
-            or its pickle is damaged or does not hold an array of the header's shape.
+    Raises
+    ------
+    UnsafePickleError
+        an object array names a refused global (the file is named).
+    ValueError
+        naming the file, when it is not a ``.npy`` array of format 1.0 or 2.0,
+        or its pickle is damaged or does not hold an array of the header's shape.
     """
     path = Path(path)
     with path.open("rb") as stream:

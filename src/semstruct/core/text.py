@@ -10,9 +10,11 @@ __all__ = ["read_utf8"]
 def read_utf8(path: str | Path, error: type[Exception] = ValueError) -> str:
     """The contents of ``path`` decoded as UTF-8.
 
-    Raises:
-        error: ``"<path>: not UTF-8 text: byte 0x.. at position P (line L)"`` (``P``
-            counted in bytes from 0), instead of the bare ``UnicodeDecodeError``.
+    Raises
+    ------
+    error
+        ``"<path>: not UTF-8 text: byte 0x.. at position P (line L)"`` (``P``
+        counted in bytes from 0), instead of the bare ``UnicodeDecodeError``.
     """
     data = Path(path).read_bytes()
     try:

@@ -8,12 +8,18 @@ import numpy as np
 def backproject(depth: np.ndarray, K: np.ndarray, cam_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World points of every valid pixel (Eq. 7.2 for one frame: p = T_j · p').
 
-    Args:
-        depth: (H, W) z-depth in metres, 0 = invalid.
-        K: (3, 3) pinhole intrinsics.
-        cam_to_world: (4, 4) camera-to-world pose, OpenCV camera frame.
+    Parameters
+    ----------
+    depth : np.ndarray
+        (H, W) z-depth in metres, 0 = invalid.
+    K : np.ndarray
+        (3, 3) pinhole intrinsics.
+    cam_to_world : np.ndarray
+        (4, 4) camera-to-world pose, OpenCV camera frame.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(points (P, 3), pixel_index (P,))`` with ``pixel_index`` the flat index of each pixel.
     """
     h, w = depth.shape

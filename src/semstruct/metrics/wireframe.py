@@ -95,21 +95,37 @@ def wed(
     inserted); and the length of a deleted edge is measured between the right predicted
     vertices (the reference's index table is only right when n_pred <= n_gt).
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2).
-        gt_vertices: (N', 3); gt_edges: (M', 2).
-        cv_ins, cv_del: vertex insertion / deletion cost (negative: times GT diameter).
-        ce: multiplier of the edge length for edge insertion and deletion.
-        normalized: divide by the total GT edge length.
-        preregister: match mean and scale of the prediction to the GT first.
-        single_scale: one isotropic scale (norm of the per-axis stds) in preregistration.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    cv_ins, cv_del : float, optional
+        vertex insertion / deletion cost (negative: times GT diameter).
+    ce : float, optional
+        multiplier of the edge length for edge insertion and deletion.
+    normalized : bool, optional
+        divide by the total GT edge length.
+    preregister : bool, optional
+        match mean and scale of the prediction to the GT first.
+    single_scale : bool, optional
+        one isotropic scale (norm of the per-axis stds) in preregistration.
 
-    Returns:
+    Returns
+    -------
+    float
         WED >= 0 (for non-negative costs). An empty prediction inserts every GT vertex and
         every GT edge.
 
-    Raises:
-        ValueError: if ``normalized`` and the GT has no edges (or zero total length).
+    Raises
+    ------
+    ValueError
+        if ``normalized`` and the GT has no edges (or zero total length).
     """
     pv, pe = _check_wireframe(pred_vertices, pred_edges, "pred")
     gv, ge = _check_wireframe(gt_vertices, gt_edges, "gt")
@@ -162,10 +178,18 @@ def corner_prf(pred_vertices, gt_vertices, thresh: float) -> tuple[float, float,
     Vertices are matched one-to-one by the Hungarian algorithm on Euclidean distance;
     a matched pair is a true positive when its distance is <= ``thresh``.
 
-    Args:
-        pred_vertices: (N, 3); gt_vertices: (N', 3); thresh: distance threshold.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    gt_vertices
+        (N', 3)
+    thresh : float
+        distance threshold
 
-    Returns:
+    Returns
+    -------
+    tuple[float, float, float]
         (precision = TP / N, recall = TP / N', F1); all 0 if either set is empty.
     """
     pv, _ = _check_wireframe(pred_vertices, np.zeros((0, 2)), "pred")
@@ -206,10 +230,16 @@ def segment_hausdorff_matrix(seg_a: np.ndarray, seg_b: np.ndarray) -> np.ndarray
     Hausdorff distance from S to T is attained at an endpoint of S; the result is the max
     of the four endpoint-to-segment distances.
 
-    Args:
-        seg_a: (A, 2, 3) endpoints; seg_b: (B, 2, 3).
+    Parameters
+    ----------
+    seg_a : np.ndarray
+        (A, 2, 3) endpoints
+    seg_b : np.ndarray
+        (B, 2, 3)
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (A, B) distances.
     """
     pa = seg_a[:, None, :, :]  # (A, 1, 2, 3)
@@ -228,11 +258,22 @@ def edge_prf(pred_vertices, pred_edges, gt_vertices, gt_edges, thresh: float) ->
     symmetric Hausdorff distance between segments (:func:`segment_hausdorff_matrix`); a
     matched pair is a true positive when that distance is <= ``thresh``.
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
-        thresh: distance threshold.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    thresh : float
+        distance threshold.
 
-    Returns:
+    Returns
+    -------
+    tuple[float, float, float]
         (precision = TP / M, recall = TP / M', F1); all 0 if either edge set is empty.
     """
     pv, pe = _check_wireframe(pred_vertices, pred_edges, "pred")
@@ -266,10 +307,18 @@ def sample_edges(vertices, edges, spacing: float) -> np.ndarray:
     """Points along every canonical edge, both endpoints included, evenly spaced at most
     ``spacing`` apart: an edge of length L gets ceil(L / spacing) + 1 points.
 
-    Args:
-        vertices: (N, 3); edges: (M, 2); spacing: > 0.
+    Parameters
+    ----------
+    vertices
+        (N, 3)
+    edges
+        (M, 2)
+    spacing : float
+        > 0
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (P, 3) points; (0, 3) when there are no edges.
     """
     if not np.isfinite(spacing) or spacing <= 0:
@@ -313,17 +362,31 @@ def edge_chamfer(
     * ``"hungarian"``: a bijective matching (Earth Mover's Distance); for unequal sizes
       the rectangular assignment matches min(|A|, |B|) pairs and the mean runs over them.
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
-        assignment: ``"nn"``, ``"mutual"`` or ``"hungarian"``.
-        spacing: sampling step along edges.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    assignment : str, optional
+        ``"nn"``, ``"mutual"`` or ``"hungarian"``.
+    spacing : float, optional
+        sampling step along edges.
 
-    Returns:
+    Returns
+    -------
+    float
         Distance >= 0: 0 if both sides have no edges, +inf if exactly one side has none
         (worse than any finite value, so it stays a dissimilarity).
 
-    Raises:
-        ValueError: for ``"hungarian"`` if the cost matrix would exceed 25e6 entries
+    Raises
+    ------
+    ValueError
+        for ``"hungarian"`` if the cost matrix would exceed 25e6 entries
         (use a larger ``spacing``).
     """
     if assignment not in ("nn", "mutual", "hungarian"):
@@ -360,11 +423,22 @@ def hausdorff_distance(pred_vertices, pred_edges, gt_vertices, gt_edges, *, spac
     :func:`sample_edges`, by k-d tree queries. The sampling bounds the error by
     ``spacing / 2``.
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
-        spacing: sampling step along edges.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    spacing : float, optional
+        sampling step along edges.
 
-    Returns:
+    Returns
+    -------
+    float
         Distance >= 0: 0 if both sides have no edges, +inf if exactly one side has none.
     """
     pv, pe = _check_wireframe(pred_vertices, pred_edges, "pred")
@@ -411,10 +485,20 @@ def spectral_distance(pred_vertices, pred_edges, gt_vertices, gt_edges) -> float
     by ``np.linalg.eigvalsh``, W2 between the eigenvalues as 1-D empirical distributions
     with equal weight per eigenvalue (sizes may differ).
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
 
-    Returns:
+    Returns
+    -------
+    float
         Distance >= 0. A wireframe with no vertices has the spectrum {0} of a single
         isolated vertex (so two empty ones are at distance 0).
     """
@@ -444,12 +528,24 @@ def structured_ap(pred_vertices, pred_edges, gt_vertices, gt_edges, *, thresh: f
     Predicted edges are used as given (duplicates are false positives), so that ``scores``
     align with ``pred_edges``; with tied scores the result depends on edge order.
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
-        thresh: endpoint distance threshold (L2 over both endpoints).
-        scores: (M,) confidence of every predicted edge, or None.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    thresh : float
+        endpoint distance threshold (L2 over both endpoints).
+    scores
+        (M,) confidence of every predicted edge, or None.
 
-    Returns:
+    Returns
+    -------
+    float
         sAP in [0, 1]; 0 if either side has no edges.
     """
     pv, pe = _check_wireframe(pred_vertices, pred_edges, "pred")
@@ -510,13 +606,26 @@ def hss(
     ``edge_thresh`` (:func:`edge_iou`, by ``iou_method``; the reference uses the mesh),
     each clipped to [0, 1]; hss = 2 F1 IoU / (F1 + IoU), 0 if both are 0.
 
-    Args:
-        pred_vertices: (N, 3); pred_edges: (M, 2); gt_vertices: (N', 3); gt_edges: (M', 2).
-        vert_thresh: corner distance threshold.
-        edge_thresh: prism radius of the IoU.
-        iou_method: ``"mesh"``, ``"voxel"`` or ``"points"``.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3)
+    pred_edges
+        (M, 2)
+    gt_vertices
+        (N', 3)
+    gt_edges
+        (M', 2)
+    vert_thresh : float, optional
+        corner distance threshold.
+    edge_thresh : float, optional
+        prism radius of the IoU.
+    iou_method : str, optional
+        ``"mesh"``, ``"voxel"`` or ``"points"``.
 
-    Returns:
+    Returns
+    -------
+    HSSResult
         HSSResult(hss, corner_f1, edge_iou).
     """
     f1 = float(np.clip(corner_f1(pred_vertices, gt_vertices, vert_thresh), 0.0, 1.0))
@@ -554,7 +663,9 @@ def standard_metrics(
     Hausdorff distances, and ``iou_method`` the IoU approximation (the fast ``"points"``
     by default: the mesh one is too slow for thousands of pairs).
 
-    Returns:
+    Returns
+    -------
+    dict[str, MetricSpec]
         {name: MetricSpec} for corner_f1, edge_f1, wed, edge_chamfer_nn,
         edge_chamfer_mutual, edge_chamfer_hungarian, spectral, hausdorff, sap, edge_iou,
         hss.

@@ -148,10 +148,18 @@ def _prism_meshes(p: _Prisms, radius: float) -> list:
 def edge_prism_meshes(vertices, edges, radius: float) -> list:
     """The solids the mesh edge IoU unites: one 6-sided ``trimesh`` prism per edge of length >= 1e-6.
 
-    Args:
-        vertices: (N, 3); edges: (M, 2); radius: > 0.
+    Parameters
+    ----------
+    vertices
+        (N, 3)
+    edges
+        (M, 2)
+    radius : float
+        > 0
 
-    Returns:
+    Returns
+    -------
+    list
         A list of ``trimesh.primitives.Cylinder`` (one per distinct non-degenerate edge).
     """
     v, e = _check_wireframe(vertices, edges, "wireframe")
@@ -205,14 +213,22 @@ def _clip_line_families(
     (F, 4, K) temporaries small (t is needed to ~1e-6 relative, far below the sampling
     error).
 
-    Args:
-        base: (F, 4) slab coordinates of each family's reference line at t = 0.
-        span: (F, 4, D) derivative of the slab coordinates with respect to s.
-        direction: (F, 4) derivative with respect to t.
-        gamma: (F, 4) slab half-widths.
-        params: (K, D).
+    Parameters
+    ----------
+    base : np.ndarray
+        (F, 4) slab coordinates of each family's reference line at t = 0.
+    span : np.ndarray
+        (F, 4, D) derivative of the slab coordinates with respect to s.
+    direction : np.ndarray
+        (F, 4) derivative with respect to t.
+    gamma : np.ndarray
+        (F, 4) slab half-widths.
+    params : np.ndarray
+        (K, D).
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         (t0, t1), each (F, K) float32; empty intervals have t0 >= t1.
     """
     # A line parallel to a slab (|direction| ~ 0) gets direction 1e-12: its interval is
@@ -234,12 +250,18 @@ def _clip_line_families(
 def _sweep(line, t0, t1, side, lo, hi, weight) -> tuple[float, float]:
     """Weighted exact 1-D coverage integrals along lines.
 
-    Args:
-        line, t0, t1, side: (n,) intervals [t0, t1) of side 0 or 1 on line ``line``.
-        lo, hi: (L,) the range of every line; intervals lie inside it.
-        weight: (L,) weight of every line.
+    Parameters
+    ----------
+    line, t0, t1, side
+        (n,) intervals [t0, t1) of side 0 or 1 on line ``line``.
+    lo, hi
+        (L,) the range of every line; intervals lie inside it.
+    weight
+        (L,) weight of every line.
 
-    Returns:
+    Returns
+    -------
+    tuple[float, float]
         (inter, union): sum over lines of weight * the integral of 1/c(t) over the points
         covered by both sides, resp. by any interval; c(t) is the number of intervals
         covering t.
@@ -513,27 +535,39 @@ def edge_iou(
     (see the module docstring); IoU = vol(A ∩ B) / (vol(A) + vol(B) - vol(A ∩ B)).
     Duplicate edges and edge direction do not change the solids.
 
-    Args:
-        pred_vertices: (N, 3) predicted vertex positions.
-        pred_edges: (M, 2) predicted edges, vertex indices, any direction.
-        gt_vertices: (N', 3) ground-truth vertex positions.
-        gt_edges: (M', 2) ground-truth edges.
-        radius: prism circumradius, in the vertices' units (> 0).
-        method: ``"mesh"``: manifold3d booleans of the trimesh primitives, as the
-            reference (~50 ms for two 17-edge houses). ``"voxel"``: exact count of the
-            voxel centres of a regular lattice of pitch ``spacing`` (rotated by a fixed
-            generic rotation) inside each solid, run-length encoded per lattice column.
-            ``"points"``: quasi-random sampling, ``n_lines`` sample lines per primitive
-            with the coverage along each line integrated exactly (see
-            :func:`_iou_points`); deterministic for a given ``seed``.
-        n_lines: sample lines per primitive for ``"points"``, rounded up to a Fibonacci
-            number (the default 55 is one).
-        spacing: lattice pitch for ``"voxel"``; default ``radius / 1.75`` (measured on
-            the benchmark houses: max |voxel − mesh| 0.006 at radius/1.75, 0.011 at
-            radius/1.5, 0.03 at radius/1; cost grows as 1/spacing²).
-        seed: lattice shift of ``"points"``.
+    Parameters
+    ----------
+    pred_vertices
+        (N, 3) predicted vertex positions.
+    pred_edges
+        (M, 2) predicted edges, vertex indices, any direction.
+    gt_vertices
+        (N', 3) ground-truth vertex positions.
+    gt_edges
+        (M', 2) ground-truth edges.
+    radius : float
+        prism circumradius, in the vertices' units (> 0).
+    method : str, optional
+        ``"mesh"``: manifold3d booleans of the trimesh primitives, as the
+        reference (~50 ms for two 17-edge houses). ``"voxel"``: exact count of the
+        voxel centres of a regular lattice of pitch ``spacing`` (rotated by a fixed
+        generic rotation) inside each solid, run-length encoded per lattice column.
+        ``"points"``: quasi-random sampling, ``n_lines`` sample lines per primitive
+        with the coverage along each line integrated exactly (see
+        :func:`_iou_points`); deterministic for a given ``seed``.
+    n_lines : int, optional
+        sample lines per primitive for ``"points"``, rounded up to a Fibonacci
+        number (the default 55 is one).
+    spacing : float, optional
+        lattice pitch for ``"voxel"``; default ``radius / 1.75`` (measured on
+        the benchmark houses: max |voxel − mesh| 0.006 at radius/1.75, 0.011 at
+        radius/1.5, 0.03 at radius/1; cost grows as 1/spacing²).
+    seed : int, optional
+        lattice shift of ``"points"``.
 
-    Returns:
+    Returns
+    -------
+    float
         IoU in [0, 1]; 0.0 when either side has no edge of non-zero length or the two
         unions' bounding boxes do not overlap (as the reference).
     """

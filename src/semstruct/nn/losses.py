@@ -43,21 +43,30 @@ def supcon_loss(
     temperatures do not overflow; unlike an older reference version no 1e-9 is added
     inside the logarithm, so the value is Eq. (6.1) exactly.
 
-    Args:
-        features: ``[batch, n_views, dim]`` embeddings, each row L2-normalised by the
-            caller (e.g. by :class:`semstruct.nn.r3d.ProjectionHead`).
-        labels: ``[batch]`` integer class labels, or ``None`` for the unsupervised SimCLR
-            case where each sample's only positives are its own other views.
-        temperature: τ in Eq. (6.1).
-        base_temperature: τ_base; the loss is multiplied by τ / τ_base.
+    Parameters
+    ----------
+    features : torch.Tensor
+        ``[batch, n_views, dim]`` embeddings, each row L2-normalised by the
+        caller (e.g. by :class:`semstruct.nn.r3d.ProjectionHead`).
+    labels : torch.Tensor, optional
+        ``[batch]`` integer class labels, or ``None`` for the unsupervised SimCLR
+        case where each sample's only positives are its own other views.
+    temperature : float, optional
+        τ in Eq. (6.1).
+    base_temperature : float, optional
+        τ_base; the loss is multiplied by τ / τ_base.
 
-    Returns:
+    Returns
+    -------
+    torch.Tensor
         A scalar tensor, differentiable with respect to ``features``.
 
-    Raises:
-        ValueError: if ``features`` is not 3-D or holds fewer than two embeddings, if ``labels`` does not have ``batch``
-            entries, or if a row is not unit-norm within 1e-3 (unnormalised features make
-            the reference silently produce NaN or a meaningless value).
+    Raises
+    ------
+    ValueError
+        if ``features`` is not 3-D or holds fewer than two embeddings, if ``labels`` does not have ``batch``
+        entries, or if a row is not unit-norm within 1e-3 (unnormalised features make
+        the reference silently produce NaN or a meaningless value).
     """
     if features.dim() != 3:
         raise ValueError(f"features must be [batch, n_views, dim], got shape {tuple(features.shape)}")
@@ -105,16 +114,23 @@ def soft_cross_entropy(logits: torch.Tensor, target_probs: torch.Tensor) -> torc
     with the smoothed cut labels (positive-class probability 0.5, 0.25, 0.125 on the 3
     frames after, resp. before, a cut).
 
-    Args:
-        logits: ``[B, C]`` unnormalised class scores.
-        target_probs: ``[B, C]`` target distributions (non-negative, rows summing to 1).
+    Parameters
+    ----------
+    logits : torch.Tensor
+        ``[B, C]`` unnormalised class scores.
+    target_probs : torch.Tensor
+        ``[B, C]`` target distributions (non-negative, rows summing to 1).
 
-    Returns:
+    Returns
+    -------
+    torch.Tensor
         A scalar tensor.
 
-    Raises:
-        ValueError: on mismatched shapes or rows that are not probability distributions
-            (within 1e-4).
+    Raises
+    ------
+    ValueError
+        on mismatched shapes or rows that are not probability distributions
+        (within 1e-4).
     """
     if logits.dim() != 2 or logits.shape != target_probs.shape:
         raise ValueError(

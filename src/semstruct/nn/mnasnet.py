@@ -89,11 +89,16 @@ def _layers(alpha: float, last: int, bn_momentum: float) -> list[nn.Module]:
 class MnasNetBackbone(nn.Module):
     """Truncated MnasNet: normalised images ``(B, 3, H, W)`` → features ``(B, out_channels, H/s, W/s)``.
 
-    Args:
-        alpha: depth multiplier (torchvision ``mnasnet0_5`` … ``mnasnet1_3``).
-        out_channels: channels of the 1 × 1 output convolution.
-        stride: output stride, 4 (``layers[0..8]``, NeuralRecon's ``conv0``), 8 or 16.
-        bn_momentum: BatchNorm momentum (see module docstring).
+    Parameters
+    ----------
+    alpha : float, optional
+        depth multiplier (torchvision ``mnasnet0_5`` … ``mnasnet1_3``).
+    out_channels : int, optional
+        channels of the 1 × 1 output convolution.
+    stride : int, optional
+        output stride, 4 (``layers[0..8]``, NeuralRecon's ``conv0``), 8 or 16.
+    bn_momentum : float, optional
+        BatchNorm momentum (see module docstring).
     """
 
     def __init__(self, alpha: float = 0.5, out_channels: int = 16, stride: int = 4, *, bn_momentum: float = 0.1):
@@ -118,11 +123,14 @@ def load_mnasnet_weights(backbone: MnasNetBackbone, path: str | Path) -> MnasNet
     released ``.pth`` files are); keys the backbone lacks (deeper stages, ``classifier.*``)
     are ignored, the 1 × 1 output convolution keeps its initialisation.
 
-    Raises:
-        FileNotFoundError: if ``path`` does not exist.
-        ValueError: naming the file, when it is not a readable state dict
-            (:class:`~semstruct.core.checkpoint.CheckpointError`), and the first missing key or
-            the first key whose shape differs (a checkpoint of another depth multiplier ``alpha``).
+    Raises
+    ------
+    FileNotFoundError
+        if ``path`` does not exist.
+    ValueError
+        naming the file, when it is not a readable state dict
+        (:class:`~semstruct.core.checkpoint.CheckpointError`), and the first missing key or
+        the first key whose shape differs (a checkpoint of another depth multiplier ``alpha``).
     """
     path = Path(path)
     if not path.is_file():

@@ -77,20 +77,24 @@ class BasicBlock(nn.Module):
 class R3D18(nn.Module):
     """3D ResNet-18 classifier of §6.4.1 (Fig. 6.2).
 
-    Args:
-        in_channels: input channels; 8 for RGB + flow + projected mask (3 + 2 + 3).
-        width: channel multiplier; 1.0 gives 64/128/256/512 channels, 0.25 gives 16/32/64/128.
-        n_outputs: classes of the linear head (2 for the start / end cut tasks).
-        stem_pool: add a 3×3×3 max-pool of stride 2 after the stem. Off by default
-            (torchvision's R3D); on, the feature maps have exactly the sizes printed in
-            Fig. 6.2 (64×8×28×28 after stage 1 down to 512×1×4×4 for a 16×112×112 clip),
-            as in the Kinetics 3D-ResNets the dissertation's figure follows. It adds no
-            parameters.
+    Shapes: ``forward``: ``[B, in_channels, T, H, W] → [B, n_outputs]`` logits.
+    ``embed``: ``[B, in_channels, T, H, W] → [B, feat_dim]`` pooled features,
+    ``feat_dim = round(512 · width)``.
 
-    Shapes:
-        ``forward``: ``[B, in_channels, T, H, W] → [B, n_outputs]`` logits.
-        ``embed``: ``[B, in_channels, T, H, W] → [B, feat_dim]`` pooled features,
-        ``feat_dim = round(512 · width)``.
+    Parameters
+    ----------
+    in_channels : int, optional
+        input channels; 8 for RGB + flow + projected mask (3 + 2 + 3).
+    width : float, optional
+        channel multiplier; 1.0 gives 64/128/256/512 channels, 0.25 gives 16/32/64/128.
+    n_outputs : int, optional
+        classes of the linear head (2 for the start / end cut tasks).
+    stem_pool : bool, optional
+        add a 3×3×3 max-pool of stride 2 after the stem. Off by default
+        (torchvision's R3D); on, the feature maps have exactly the sizes printed in
+        Fig. 6.2 (64×8×28×28 after stage 1 down to 512×1×4×4 for a 16×112×112 clip),
+        as in the Kinetics 3D-ResNets the dissertation's figure follows. It adds no
+        parameters.
     """
 
     def __init__(self, in_channels: int = 8, width: float = 1.0, n_outputs: int = 2, stem_pool: bool = False) -> None:

@@ -69,14 +69,22 @@ _CHUNK = 1 << 22  # rays × planes evaluated at once by `trace_rays`
 class TexturedPlanes:
     """K bounded planes with texture and height charts of R × R texels (float32 tensors).
 
-    Attributes:
-        planes: (K, 4) rows ``(n, d)``, unit ``n``, ``n·x − d = 0``.
-        origins: (K, 3) chart corner ``o_k`` on each plane.
-        axes: (K, 2, 3) orthonormal in-plane axes ``u_k, v_k`` with ``u × v = n``.
-        texel: (K,) texel edge ``s_k`` in metres.
-        support: (K, R, R) bool, texels where the plane exists.
-        texture: (K, 3, R, R) RGB in [0, 1].
-        height: (K, 1, R, R) displacement along ``n`` in metres.
+    Attributes
+    ----------
+    planes : torch.Tensor
+        (K, 4) rows ``(n, d)``, unit ``n``, ``n·x − d = 0``.
+    origins : torch.Tensor
+        (K, 3) chart corner ``o_k`` on each plane.
+    axes : torch.Tensor
+        (K, 2, 3) orthonormal in-plane axes ``u_k, v_k`` with ``u × v = n``.
+    texel : torch.Tensor
+        (K,) texel edge ``s_k`` in metres.
+    support : torch.Tensor
+        (K, R, R) bool, texels where the plane exists.
+    texture : torch.Tensor
+        (K, 3, R, R) RGB in [0, 1].
+    height : torch.Tensor
+        (K, 1, R, R) displacement along ``n`` in metres.
     """
 
     planes: torch.Tensor
@@ -120,13 +128,20 @@ class TexturedPlanes:
 class RayHits:
     """First hits of N rays on textured planes, for the H hit rays (see :func:`trace_rays`).
 
-    Attributes:
-        ray: (H,) long index of each hit ray among the N.
-        plane: (H,) long plane index.
-        t: (H,) base-plane ray parameter ``t₀``.
-        uv0: (H, 2) texel coordinates ``(x, y)`` of the ray origin's projection (``x`` along ``u``).
-        duv: (H, 2) texel coordinates per unit ``t`` (``r·u / s``, ``r·v / s``).
-        nr: (H,) ``n·r``.
+    Attributes
+    ----------
+    ray : torch.Tensor
+        (H,) long index of each hit ray among the N.
+    plane : torch.Tensor
+        (H,) long plane index.
+    t : torch.Tensor
+        (H,) base-plane ray parameter ``t₀``.
+    uv0 : torch.Tensor
+        (H, 2) texel coordinates ``(x, y)`` of the ray origin's projection (``x`` along ``u``).
+    duv : torch.Tensor
+        (H, 2) texel coordinates per unit ``t`` (``r·u / s``, ``r·v / s``).
+    nr : torch.Tensor
+        (H,) ``n·r``.
     """
 
     ray: torch.Tensor
@@ -153,14 +168,22 @@ def planes_from_set(
     projected points, dilated by a square of half-width ``dilation · voxel_size`` (the points
     are voxel centres, ``voxel_size`` apart). A plane without points gets an empty support.
 
-    Args:
-        plane_set: K planes and their labelled points.
-        texel: finest texel edge in metres.
-        resolution: R, texels per chart side.
-        dilation: support growth in voxels.
-        fill: initial grey level of every texture (heights start at 0).
+    Parameters
+    ----------
+    plane_set : PlaneSet
+        K planes and their labelled points.
+    texel : float, optional
+        finest texel edge in metres.
+    resolution : int, optional
+        R, texels per chart side.
+    dilation : float, optional
+        support growth in voxels.
+    fill : float, optional
+        initial grey level of every texture (heights start at 0).
 
-    Returns:
+    Returns
+    -------
+    TexturedPlanes
         TexturedPlanes with K charts.
     """
     if texel <= 0 or resolution < 2 or dilation < 0:
@@ -323,13 +346,20 @@ def shade_hits(tp: TexturedPlanes, hits: RayHits, *, height_steps: int = 2) -> t
 def render_planes(tp: TexturedPlanes, K, pose, width: int, height: int, *, height_steps: int = 2) -> dict[str, torch.Tensor]:
     """Render the textured planes from one pinhole camera.
 
-    Args:
-        tp: the planes.
-        K: (3, 3) intrinsics of the ``width × height`` image.
-        pose: (4, 4) camera-to-world, OpenCV frame.
-        height_steps: fixed-point steps of the height correction (0 renders the flat planes).
+    Parameters
+    ----------
+    tp : TexturedPlanes
+        the planes.
+    K
+        (3, 3) intrinsics of the ``width × height`` image.
+    pose
+        (4, 4) camera-to-world, OpenCV frame.
+    height_steps : int, optional
+        fixed-point steps of the height correction (0 renders the flat planes).
 
-    Returns:
+    Returns
+    -------
+    dict[str, torch.Tensor]
         ``color`` (H, W, 3) in [0, 1] (0 on a miss), ``depth`` (H, W) z-depth (0 on a
         miss), ``plane_index`` (H, W) long (−1 on a miss) and ``alpha`` (H, W), 1 where a
         plane is hit (coverage for compositing over a background). Colour and depth keep

@@ -120,27 +120,38 @@ def bradley_terry(
     iterations, so results are reproducible to the last digits and do not depend on a
     learning rate or a sampling seed.
 
-    Args:
-        n_items: number of items, >= 2; items are indexed 0 .. n_items - 1.
-        comparisons: (K, 2) integer ``(winner, loser)`` pairs; order does not matter.
-        reg: L2 penalty ``lambda >= 0`` on the log-strengths. With ``reg = 0`` this is
-            the maximum-likelihood estimate (equal to ``choix.ilsr_pairwise(n_items,
-            comparisons, alpha=0)``). With ``reg > 0`` the optimum always exists, and
-            items without comparisons get ``s_i = 0``.
-        max_iter: maximum number of Newton iterations.
-        tol: convergence threshold on the largest coordinate of the Newton step.
+    Parameters
+    ----------
+    n_items : int
+        number of items, >= 2; items are indexed 0 .. n_items - 1.
+    comparisons : Sequence[tuple[int, int]] or np.ndarray
+        (K, 2) integer ``(winner, loser)`` pairs; order does not matter.
+    reg : float, optional
+        L2 penalty ``lambda >= 0`` on the log-strengths. With ``reg = 0`` this is
+        the maximum-likelihood estimate (equal to ``choix.ilsr_pairwise(n_items,
+        comparisons, alpha=0)``). With ``reg > 0`` the optimum always exists, and
+        items without comparisons get ``s_i = 0``.
+    max_iter : int, optional
+        maximum number of Newton iterations.
+    tol : float, optional
+        convergence threshold on the largest coordinate of the Newton step.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (n_items,) float64 log-strengths, centred to mean 0 (with ``reg > 0`` the
         penalised optimum is centred by itself: its gradient sums to ``-2 reg sum_i s_i``).
 
-    Raises:
-        ValueError: for ``n_items < 2``, ``reg < 0``, malformed comparisons, an index
-            outside ``[0, n_items)``, a self-comparison, or, with ``reg = 0``, data for
-            which the MLE does not exist (the message names the item that never loses,
-            the group that never loses to outsiders, an item without comparisons, or a
-            disconnected comparison graph, and suggests ``reg > 0``).
-        RuntimeError: if the iteration does not converge within ``max_iter`` steps.
+    Raises
+    ------
+    ValueError
+        for ``n_items < 2``, ``reg < 0``, malformed comparisons, an index
+        outside ``[0, n_items)``, a self-comparison, or, with ``reg = 0``, data for
+        which the MLE does not exist (the message names the item that never loses,
+        the group that never loses to outsiders, an item without comparisons, or a
+        disconnected comparison graph, and suggests ``reg > 0``).
+    RuntimeError
+        if the iteration does not converge within ``max_iter`` steps.
     """
     if not (np.isfinite(reg) and reg >= 0):
         raise ValueError(f"reg must be finite and >= 0, got {reg}")
@@ -200,10 +211,14 @@ def triplets_to_pairs(rankings: Sequence[Sequence] | np.ndarray) -> np.ndarray:
     A triplet ``(a, b, c)`` with ``a`` best and ``c`` worst gives the ``(winner, loser)``
     pairs ``(a, b), (a, c), (b, c)``.
 
-    Args:
-        rankings: (T, 3) items (indices or ids), each row ordered best to worst.
+    Parameters
+    ----------
+    rankings : Sequence[Sequence] or np.ndarray
+        (T, 3) items (indices or ids), each row ordered best to worst.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (3T, 2) array of the same dtype, the three pairs of triplet t in rows
         ``3t .. 3t + 2`` in the order above.
     """
@@ -243,12 +258,17 @@ def ratings_matrix(triplets_df: pd.DataFrame, items: Sequence[str]) -> np.ndarra
     an item the rater never saw gets 0, which is indistinguishable from an item with
     as many wins as losses.
 
-    Args:
-        triplets_df: (T, 5) triplet ranking table (see :mod:`semstruct.data.synth.raters`).
-        items: (n_items,) unique item ids; they define the row order and must cover every
-            item in the table.
+    Parameters
+    ----------
+    triplets_df : pd.DataFrame
+        (T, 5) triplet ranking table (see :mod:`semstruct.data.synth.raters`).
+    items : Sequence[str]
+        (n_items,) unique item ids; they define the row order and must cover every
+        item in the table.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (n_items, n_raters) float64; columns follow the sorted unique rater ids.
     """
     pairs, rater, raters = _indexed_pairs(triplets_df, items)
@@ -266,13 +286,18 @@ def ratings_matrix(triplets_df: pd.DataFrame, items: Sequence[str]) -> np.ndarra
 class SVDAnalysis:
     """SVD of a ratings matrix, Eqs. (7.12)-(7.13).
 
-    Attributes:
-        singular_values: (k,) descending, ``k = min(n_items, n_raters)``; values below
-            the numerical-rank tolerance ``sigma_1 * max(n, m) * eps`` are set to 0.
-        variance_explained: (k,) ``v_i = sigma_i^2 / sum_j sigma_j^2`` (Eq. 7.13), sums to 1.
-        ratio_12: ``sigma_1^2 / sigma_2^2``; ``inf`` if ``sigma_2 = 0`` or ``k = 1``.
-        scores: (n_items,) first left singular vector (unit norm), signed so that it
-            correlates positively with the row means of R; higher is better.
+    Attributes
+    ----------
+    singular_values : np.ndarray
+        (k,) descending, ``k = min(n_items, n_raters)``; values below
+        the numerical-rank tolerance ``sigma_1 * max(n, m) * eps`` are set to 0.
+    variance_explained : np.ndarray
+        (k,) ``v_i = sigma_i^2 / sum_j sigma_j^2`` (Eq. 7.13), sums to 1.
+    ratio_12 : float
+        ``sigma_1^2 / sigma_2^2``; ``inf`` if ``sigma_2 = 0`` or ``k = 1``.
+    scores : np.ndarray
+        (n_items,) first left singular vector (unit norm), signed so that it
+        correlates positively with the row means of R; higher is better.
     """
 
     singular_values: np.ndarray
@@ -284,16 +309,22 @@ class SVDAnalysis:
 def svd_analysis(R: np.ndarray) -> SVDAnalysis:
     """Factor a ratings matrix by SVD and read the dominant quality factor off it.
 
-    Args:
-        R: (n_items, n_raters) finite ratings, e.g. from :func:`ratings_matrix`.
+    Parameters
+    ----------
+    R : np.ndarray
+        (n_items, n_raters) finite ratings, e.g. from :func:`ratings_matrix`.
 
-    Returns:
+    Returns
+    -------
+    SVDAnalysis
         The :class:`SVDAnalysis`. The SVD sign is arbitrary, so ``scores`` is flipped to
         have non-negative covariance with the row means of R; if that covariance is 0
         (e.g. constant row means), the entry of largest magnitude is made positive.
 
-    Raises:
-        ValueError: if R is not a non-empty finite 2-D array or is all zeros.
+    Raises
+    ------
+    ValueError
+        if R is not a non-empty finite 2-D array or is all zeros.
     """
     R = np.asarray(R, dtype=np.float64)
     if R.ndim != 2 or R.size == 0:
@@ -326,17 +357,25 @@ def per_rater_bradley_terry(triplets_df: pd.DataFrame, items: Sequence[str], reg
     unregularised MLE does not exist; ``reg > 0`` is therefore required. Items a rater
     never saw get log-strength 0 from the penalty and carry no information.
 
-    Args:
-        triplets_df: (T, 5) triplet ranking table.
-        items: (n_items,) unique item ids covering every item in the table.
-        reg: L2 penalty of :func:`bradley_terry`, > 0.
+    Parameters
+    ----------
+    triplets_df : pd.DataFrame
+        (T, 5) triplet ranking table.
+    items : Sequence[str]
+        (n_items,) unique item ids covering every item in the table.
+    reg : float
+        L2 penalty of :func:`bradley_terry`, > 0.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (n_raters, n_items) float64 log-strengths; rows follow the sorted unique rater
         ids, columns follow ``items``.
 
-    Raises:
-        ValueError: if ``reg <= 0`` or the table or items are invalid.
+    Raises
+    ------
+    ValueError
+        if ``reg <= 0`` or the table or items are invalid.
     """
     if not (np.isfinite(reg) and reg > 0):
         raise ValueError(f"per-rater Bradley-Terry fits need reg > 0 (single raters leave items unbeaten), got {reg}")
@@ -348,14 +387,19 @@ def per_rater_bradley_terry(triplets_df: pd.DataFrame, items: Sequence[str], reg
 class RaterAgreement:
     """Rank agreement between raters and with the consensus (§7.2.4.1).
 
-    Attributes:
-        raters: (m,) sorted unique rater ids, the order of all rater axes.
-        pairwise: (m, m) symmetric Spearman correlations between the per-rater
-            Bradley-Terry scores over the items both raters saw; 1 on the diagonal
-            where defined, NaN where undefined (fewer than 2 common items or tied scores).
-        with_consensus: (m,) Spearman correlation of each rater's scores with the
-            consensus over the items that rater saw (NaN where undefined).
-        consensus: (n_items,) Bradley-Terry log-strengths fitted to all raters' pairs.
+    Attributes
+    ----------
+    raters : tuple[str, ...]
+        (m,) sorted unique rater ids, the order of all rater axes.
+    pairwise : np.ndarray
+        (m, m) symmetric Spearman correlations between the per-rater
+        Bradley-Terry scores over the items both raters saw; 1 on the diagonal
+        where defined, NaN where undefined (fewer than 2 common items or tied scores).
+    with_consensus : np.ndarray
+        (m,) Spearman correlation of each rater's scores with the
+        consensus over the items that rater saw (NaN where undefined).
+    consensus : np.ndarray
+        (n_items,) Bradley-Terry log-strengths fitted to all raters' pairs.
     """
 
     raters: tuple[str, ...]
@@ -367,13 +411,19 @@ class RaterAgreement:
 def rater_agreement(triplets_df: pd.DataFrame, items: Sequence[str], reg: float) -> RaterAgreement:
     """Pairwise and rater-consensus Spearman agreement of per-rater Bradley-Terry fits.
 
-    Args:
-        triplets_df: (T, 5) triplet ranking table.
-        items: (n_items,) unique item ids covering every item in the table.
-        reg: L2 penalty, > 0, used both for the per-rater fits and for the consensus
-            (Bradley-Terry on the pooled pairs of all raters).
+    Parameters
+    ----------
+    triplets_df : pd.DataFrame
+        (T, 5) triplet ranking table.
+    items : Sequence[str]
+        (n_items,) unique item ids covering every item in the table.
+    reg : float
+        L2 penalty, > 0, used both for the per-rater fits and for the consensus
+        (Bradley-Terry on the pooled pairs of all raters).
 
-    Returns:
+    Returns
+    -------
+    RaterAgreement
         The :class:`RaterAgreement`.
     """
     per_rater = per_rater_bradley_terry(triplets_df, items, reg)

@@ -15,16 +15,23 @@ from scipy.stats import rankdata
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
     """Spearman rank correlation of two paired samples, ties given average ranks.
 
-    Args:
-        x: (n,) finite values.
-        y: (n,) finite values, paired with ``x``.
+    Parameters
+    ----------
+    x : np.ndarray
+        (n,) finite values.
+    y : np.ndarray
+        (n,) finite values, paired with ``x``.
 
-    Returns:
+    Returns
+    -------
+    float
         The Pearson correlation of the average ranks of ``x`` and ``y``, in [-1, 1];
         NaN if ``n < 2`` or either sample is constant (the correlation is undefined).
 
-    Raises:
-        ValueError: if the inputs are not 1-D, differ in length, or are not finite.
+    Raises
+    ------
+    ValueError
+        if the inputs are not 1-D, differ in length, or are not finite.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)

@@ -61,19 +61,34 @@ class FragmentSettings:
 class Fragment:
     """One fragment of V keyframes and its voxel grid (X, Y, Z).
 
-    Attributes:
-        scene: index of the room in its set.
-        fragment_id: position of the fragment along the walk.
-        frame_ids: (V,) walkthrough frame indices of the keyframes.
-        K: (3, 3) intrinsics of the H × W images.
-        poses: (V, 4, 4) camera-to-world, OpenCV frame.
-        colors: (V, H, W, 3) uint8.
-        depths: (V, H, W) float32 perfect z-depth, 0 on a miss and beyond ``max_depth``.
-        plane_ids: (V, H, W) int32 scene plane id per pixel (0 = non-planar).
-        origin: (3,) centre of voxel (0, 0, 0); voxel_size: edge in metres.
-        tsdf, weight: (X, Y, Z) float32 fused targets (tsdf in [−1, 1], 1 where unseen).
-        occupancy: (X, Y, Z) bool, observed voxels inside the truncation band.
-        labels: (X, Y, Z) int64 scene plane id of each occupied voxel, 0 elsewhere.
+    Attributes
+    ----------
+    scene : int
+        index of the room in its set.
+    fragment_id : int
+        position of the fragment along the walk.
+    frame_ids : np.ndarray
+        (V,) walkthrough frame indices of the keyframes.
+    K : np.ndarray
+        (3, 3) intrinsics of the H × W images.
+    poses : np.ndarray
+        (V, 4, 4) camera-to-world, OpenCV frame.
+    colors : np.ndarray
+        (V, H, W, 3) uint8.
+    depths : np.ndarray
+        (V, H, W) float32 perfect z-depth, 0 on a miss and beyond ``max_depth``.
+    plane_ids : np.ndarray
+        (V, H, W) int32 scene plane id per pixel (0 = non-planar).
+    origin : np.ndarray
+        (3,) centre of voxel (0, 0, 0)
+    voxel_size : float
+        edge in metres
+    tsdf, weight : np.ndarray
+        (X, Y, Z) float32 fused targets (tsdf in [−1, 1], 1 where unseen).
+    occupancy : np.ndarray
+        (X, Y, Z) bool, observed voxels inside the truncation band.
+    labels : np.ndarray
+        (X, Y, Z) int64 scene plane id of each occupied voxel, 0 elsewhere.
     """
 
     scene: int
@@ -104,10 +119,18 @@ class Fragment:
 class FragmentScene:
     """A room, its fragments and its evaluation reference.
 
-    Attributes:
-        index: position in the set; scene: the room (``scene.planes`` are the GT planes).
-        fragments: in walk order.
-        gt_points: (P, 3) planar surface seen by the keyframes; gt_labels: (P,) their plane ids (≥ 1).
+    Attributes
+    ----------
+    index : int
+        position in the set
+    scene : PlaneScene
+        the room (``scene.planes`` are the GT planes)
+    fragments : list[Fragment]
+        in walk order.
+    gt_points : np.ndarray
+        (P, 3) planar surface seen by the keyframes
+    gt_labels : np.ndarray
+        (P,) their plane ids (≥ 1)
     """
 
     index: int

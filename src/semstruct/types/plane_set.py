@@ -11,12 +11,18 @@ import numpy as np
 class PlaneSet:
     """K planes and M labelled points.
 
-    Attributes:
-        planes: (K, 4) float64.
-        points: (M, 3) float64 world points.
-        labels: (M,) int64 in 0..K.
-        embeddings: (K, E) float32 per-plane features for tracking, or None.
-        voxel_size: edge of the voxels the points stand for (metres).
+    Attributes
+    ----------
+    planes : np.ndarray
+        (K, 4) float64.
+    points : np.ndarray
+        (M, 3) float64 world points.
+    labels : np.ndarray
+        (M,) int64 in 0..K.
+    embeddings : np.ndarray or None
+        (K, E) float32 per-plane features for tracking, or None.
+    voxel_size : float
+        edge of the voxels the points stand for (metres).
     """
 
     planes: np.ndarray

@@ -11,13 +11,20 @@ import numpy as np
 class PointCloud:
     """An aggregated point cloud with its vertex features and ground truth.
 
-    Attributes:
-        points: (N, 3) world positions p_v, metres.
-        normals: (N, 3) unit normals n_v (from the prior's depth).
-        semantics: (N,) int semantic label s_v (0 = unknown).
-        plane_ids: (N,) int GT plane instance (0 = non-planar); for evaluation and training only.
-        frame: (N,) int index of the frame each point came from.
-        pixel: (N,) int flat pixel index in its frame.
+    Attributes
+    ----------
+    points : np.ndarray
+        (N, 3) world positions p_v, metres.
+    normals : np.ndarray
+        (N, 3) unit normals n_v (from the prior's depth).
+    semantics : np.ndarray
+        (N,) int semantic label s_v (0 = unknown).
+    plane_ids : np.ndarray
+        (N,) int GT plane instance (0 = non-planar); for evaluation and training only.
+    frame : np.ndarray
+        (N,) int index of the frame each point came from.
+    pixel : np.ndarray
+        (N,) int flat pixel index in its frame.
     """
 
     points: np.ndarray

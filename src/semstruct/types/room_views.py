@@ -14,12 +14,18 @@ from semstruct.types.rgbd_frame import RGBDFrame
 class RoomViews:
     """A rendered walkthrough of one room.
 
-    Attributes:
-        scene: the room.
-        K: (3, 3) intrinsics of the rendered frames.
-        poses: (F, 4, 4) camera-to-world of every frame.
-        frames: the F rendered RGB-D frames.
-        keyframes: indices of the keyframes into ``frames``.
+    Attributes
+    ----------
+    scene : PlaneScene
+        the room.
+    K : np.ndarray
+        (3, 3) intrinsics of the rendered frames.
+    poses : np.ndarray
+        (F, 4, 4) camera-to-world of every frame.
+    frames : list[RGBDFrame]
+        the F rendered RGB-D frames.
+    keyframes : np.ndarray
+        indices of the keyframes into ``frames``.
     """
 
     scene: PlaneScene

@@ -10,10 +10,14 @@ import numpy as np
 def canonical_edges(edges: np.ndarray) -> np.ndarray:
     """Undirected edges as sorted pairs, self-loops and duplicates removed.
 
-    Args:
-        edges: (M, 2) integer vertex indices, in any direction.
+    Parameters
+    ----------
+    edges : np.ndarray
+        (M, 2) integer vertex indices, in any direction.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (K, 2) int64 array, each row ``(i, j)`` with ``i < j``, rows unique and sorted.
     """
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)

@@ -38,15 +38,20 @@ class EditLog:
 class WireframePool:
     """Items to be ranked, each a reconstruction of one ground-truth building.
 
-    Attributes:
-        table: one row per item (index = item id ``<building>/<name>``) with columns
-            ``pool, building, corruption, severity`` (for generated items ``corruption``
-            joins the names of combined operations with ``+`` and severity is their mean;
-            items read from disk have neither).
-        wireframes: item id → its wireframe.
-        gts: building id → ground-truth wireframe.
-        logs: item id → the exact :class:`EditLog` that produced it from its ground truth
-            (generated items only; empty for pools read from disk).
+    Attributes
+    ----------
+    table : pd.DataFrame
+        one row per item (index = item id ``<building>/<name>``) with columns
+        ``pool, building, corruption, severity`` (for generated items ``corruption``
+        joins the names of combined operations with ``+`` and severity is their mean;
+        items read from disk have neither).
+    wireframes : dict[str, Wireframe]
+        item id → its wireframe.
+    gts : dict[str, Wireframe]
+        building id → ground-truth wireframe.
+    logs : dict[str, EditLog]
+        item id → the exact :class:`EditLog` that produced it from its ground truth
+        (generated items only; empty for pools read from disk).
     """
 
     table: pd.DataFrame

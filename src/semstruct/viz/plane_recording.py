@@ -50,7 +50,9 @@ def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.nd
 def plane_polygons(points: np.ndarray, labels: np.ndarray, planes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each plane as the convex polygon of its points projected onto it, fan-triangulated.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(vertices (V, 3), triangles (T, 3), triangle_plane_ids (T,))``; planes with fewer than
         three non-collinear points are skipped.
     """

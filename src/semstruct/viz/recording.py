@@ -46,10 +46,14 @@ def log_wireframe(
 ) -> None:
     """Log a wireframe as ``LineStrips3D`` (one two-point strip per edge) plus its vertices.
 
-    Args:
-        vertices: (N, 3) metres.
-        edges: (M, 2) vertex indices.
-        colors: (M, 3) or (M, 4) uint8 per edge, or one RGB(A) colour for all.
+    Parameters
+    ----------
+    vertices : np.ndarray
+        (N, 3) metres.
+    edges : np.ndarray
+        (M, 2) vertex indices.
+    colors : np.ndarray, optional
+        (M, 3) or (M, 4) uint8 per edge, or one RGB(A) colour for all.
     """
     vertices = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)

@@ -84,18 +84,28 @@ def neural_rgbd_intrinsics(focal: float, width: int, height: int) -> np.ndarray:
 class NeuralRGBDScene(RGBDFrames):
     """A Neural RGB-D scene folder with frames loaded lazily by frame id.
 
-    Attributes:
-        folder: the scene folder.
-        frame_ids: sorted ids of the frames with a valid pose, length N.
-        poses: (N, 4, 4) float64 camera-to-world matrices, OpenCV camera frame (converted
-            from the stored OpenGL ones), in ``frame_ids`` order.
-        K: (3, 3) float64 pinhole intrinsics at the depth resolution.
-        image_size: (width, height) of the depth frames (the reference loader resizes
-            colour to this size).
-        depth_scale: depth PNG units per metre (1000).
-        pose_file: the pose file read (``poses.txt`` or ``trainval_poses.txt``).
-        depth_folder: the depth folder read.
-        skipped: sorted ids of the frames dropped because their pose is not finite.
+    Attributes
+    ----------
+    folder : Path
+        the scene folder.
+    frame_ids : list[int]
+        sorted ids of the frames with a valid pose, length N.
+    poses : np.ndarray
+        (N, 4, 4) float64 camera-to-world matrices, OpenCV camera frame (converted
+        from the stored OpenGL ones), in ``frame_ids`` order.
+    K : np.ndarray
+        (3, 3) float64 pinhole intrinsics at the depth resolution.
+    image_size : tuple[int, int]
+        (width, height) of the depth frames (the reference loader resizes
+        colour to this size).
+    depth_scale : float
+        depth PNG units per metre (1000).
+    pose_file : str
+        the pose file read (``poses.txt`` or ``trainval_poses.txt``).
+    depth_folder : str
+        the depth folder read.
+    skipped : list[int]
+        sorted ids of the frames dropped because their pose is not finite.
     """
 
     folder: Path
@@ -173,24 +183,34 @@ def read_neural_rgbd_scene(
     entry (``nan`` marks invalid poses) are left out of ``frame_ids`` and ``poses`` and
     listed in ``skipped``, as the reference loader skips them.
 
-    Args:
-        folder: the scene folder with ``images/``, the depth folder, ``focal.txt`` and
-            the pose file.
-        pose_file: ``"poses.txt"`` (ground truth, Co-SLAM's choice) or
-            ``"trainval_poses.txt"`` (what Neural RGB-D optimises from).
-        depth_folder: one of :data:`DEPTH_FOLDERS`.
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder with ``images/``, the depth folder, ``focal.txt`` and
+        the pose file.
+    pose_file : str, optional
+        ``"poses.txt"`` (ground truth, Co-SLAM's choice) or
+        ``"trainval_poses.txt"`` (what Neural RGB-D optimises from).
+    depth_folder : str, optional
+        one of :data:`DEPTH_FOLDERS`.
 
-    Returns:
+    Returns
+    -------
+    NeuralRGBDScene
         NeuralRGBDScene of the N valid frames.
 
-    Raises:
-        FileNotFoundError: naming the path, if the folder, a subfolder, ``focal.txt`` or
-            the pose file is missing.
-        NeuralRGBDFormatError: naming the file, if the pose file is not 4N lines of 4
-            numbers, ``focal.txt`` is not one positive number, the colour, depth and pose
-            frames differ (with the ids missing where, or the counts), or there are no
-            frames.
-        ValueError: on an unknown ``pose_file`` or ``depth_folder``.
+    Raises
+    ------
+    FileNotFoundError
+        naming the path, if the folder, a subfolder, ``focal.txt`` or
+        the pose file is missing.
+    NeuralRGBDFormatError
+        naming the file, if the pose file is not 4N lines of 4
+        numbers, ``focal.txt`` is not one positive number, the colour, depth and pose
+        frames differ (with the ids missing where, or the counts), or there are no
+        frames.
+    ValueError
+        on an unknown ``pose_file`` or ``depth_folder``.
     """
     if pose_file not in POSE_FILES:
         raise ValueError(f"pose_file must be one of {POSE_FILES}, got {pose_file!r}")
@@ -262,27 +282,40 @@ def write_neural_rgbd_scene(
     written as ``nan`` rows, the layout's mark of an invalid pose. Every input is checked
     before any file is written.
 
-    Args:
-        folder: the scene folder; created if needed. Its ``images/`` and depth folder
-            must not hold files and the pose files must not exist yet.
-        colors: N (H, W, 3) uint8 RGB images, all of one size.
-        depths: N (H, W) depth maps in metres at the colour size, 0 = invalid, each at
-            most 65.535 m.
-        poses: (N, 4, 4) camera-to-world matrices, OpenCV camera frame (ground truth,
-            written to ``poses.txt``).
-        K: (3, 3) intrinsics; the layout stores one focal length, so ``K`` must have
-            ``fx == fy``, no skew and the principal point ``((W - 1)/2, (H - 1)/2)``.
-        trainval_poses: (N, 4, 4) OpenCV camera-to-world poses for
-            ``trainval_poses.txt``; defaults to ``poses``.
-        depth_folder: one of :data:`DEPTH_FOLDERS`.
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder; created if needed. Its ``images/`` and depth folder
+        must not hold files and the pose files must not exist yet.
+    colors : Sequence[np.ndarray]
+        N (H, W, 3) uint8 RGB images, all of one size.
+    depths : Sequence[np.ndarray]
+        N (H, W) depth maps in metres at the colour size, 0 = invalid, each at
+        most 65.535 m.
+    poses : np.ndarray
+        (N, 4, 4) camera-to-world matrices, OpenCV camera frame (ground truth,
+        written to ``poses.txt``).
+    K : np.ndarray
+        (3, 3) intrinsics; the layout stores one focal length, so ``K`` must have
+        ``fx == fy``, no skew and the principal point ``((W - 1)/2, (H - 1)/2)``.
+    trainval_poses : np.ndarray, optional
+        (N, 4, 4) OpenCV camera-to-world poses for
+        ``trainval_poses.txt``; defaults to ``poses``.
+    depth_folder : str, optional
+        one of :data:`DEPTH_FOLDERS`.
 
-    Returns:
+    Returns
+    -------
+    Path
         The scene folder.
 
-    Raises:
-        ValueError: on wrong shapes or dtypes, unequal counts, a ``K`` the layout cannot
-            store, or depths that are negative, non-finite or beyond 65.535 m.
-        FileExistsError: if the image folders already hold files or a pose file exists.
+    Raises
+    ------
+    ValueError
+        on wrong shapes or dtypes, unequal counts, a ``K`` the layout cannot
+        store, or depths that are negative, non-finite or beyond 65.535 m.
+    FileExistsError
+        if the image folders already hold files or a pose file exists.
     """
     folder = Path(folder)
     if depth_folder not in DEPTH_FOLDERS:

@@ -45,17 +45,24 @@ def read_obj_wireframe(path: str | Path) -> Wireframe:
     Positive indices may refer to vertices defined later in the file; they are checked
     against the final vertex count. Edges keep file order and direction.
 
-    Args:
-        path: the ``.obj`` file.
+    Parameters
+    ----------
+    path : str or Path
+        the ``.obj`` file.
 
-    Returns:
+    Returns
+    -------
+    Wireframe
         Wireframe with (N, 3) vertices and (M, 2) edges, one per consecutive index pair.
 
-    Raises:
-        FileNotFoundError: if ``path`` does not exist (the message names it).
-        ObjWireframeError: naming the file and line, for a ``v`` record without 3
-            numbers, a non-numeric token, an ``l`` record with fewer than two indices, or
-            an index out of range; naming the byte, for a file that is not UTF-8.
+    Raises
+    ------
+    FileNotFoundError
+        if ``path`` does not exist (the message names it).
+    ObjWireframeError
+        naming the file and line, for a ``v`` record without 3
+        numbers, a non-numeric token, an ``l`` record with fewer than two indices, or
+        an index out of range; naming the byte, for a file that is not UTF-8.
     """
     path = Path(path)
     if not path.is_file():
@@ -100,10 +107,14 @@ def read_obj_wireframe(path: str | Path) -> Wireframe:
 def write_obj_wireframe(path: str | Path, wf: Wireframe, comment: str | None = None) -> None:
     """Write ``wf`` as ``v`` records (6 decimals, i.e. micrometres) and one ``l`` record per edge.
 
-    Args:
-        path: destination file (its directory must exist); overwritten.
-        wf: the wireframe.
-        comment: optional text written first, each of its lines prefixed with ``# ``.
+    Parameters
+    ----------
+    path : str or Path
+        destination file (its directory must exist); overwritten.
+    wf : Wireframe
+        the wireframe.
+    comment : str, optional
+        optional text written first, each of its lines prefixed with ``# ``.
     """
     lines = [f"# {text}" for text in comment.splitlines()] if comment is not None else []
     lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in wf.vertices]

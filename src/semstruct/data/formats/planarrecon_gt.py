@@ -52,10 +52,14 @@ class PlanarReconFormatError(ValueError):
 class PlaneAnnotation:
     """Ground-truth planes of one scene.
 
-    Attributes:
-        normals: ``(K, 3)`` unit normals.
-        offsets: ``(K,)`` offsets ``d > 0`` of ``n · x − d = 0``.
-        points: ``K`` arrays ``(N_k, 3)`` of the mesh vertices on each plane.
+    Attributes
+    ----------
+    normals : np.ndarray
+        ``(K, 3)`` unit normals.
+    offsets : np.ndarray
+        ``(K,)`` offsets ``d > 0`` of ``n · x − d = 0``.
+    points : list[np.ndarray]
+        ``K`` arrays ``(N_k, 3)`` of the mesh vertices on each plane.
     """
 
     normals: np.ndarray

@@ -31,15 +31,21 @@ class PlaneMeshFormatError(ValueError):
 def encode_plane_colors(ids: np.ndarray) -> np.ndarray:
     """Vertex colours of project plane ids in the PlanarRecon encoding.
 
-    Args:
-        ids: (V,) integer plane ids, 0 = non-planar, 1..``MAX_PLANE_ID`` = planes.
+    Parameters
+    ----------
+    ids : np.ndarray
+        (V,) integer plane ids, 0 = non-planar, 1..``MAX_PLANE_ID`` = planes.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (V, 3) uint8 RGB: white for id 0, else the 24-bit code ``100 * id`` split into
         R = code // 65536, G = (code // 256) % 256, B = code % 256.
 
-    Raises:
-        ValueError: if an id is not an integer, negative or above ``MAX_PLANE_ID``.
+    Raises
+    ------
+    ValueError
+        if an id is not an integer, negative or above ``MAX_PLANE_ID``.
     """
     ids = np.asarray(ids)
     if ids.ndim != 1 or not (np.issubdtype(ids.dtype, np.integer) or ids.size == 0):
@@ -59,16 +65,22 @@ def decode_plane_colors(rgb: np.ndarray) -> np.ndarray:
     White and black decode to 0 (non-planar; PlanarRecon's formula gives black id -1),
     any other colour to ``(R * 65536 + G * 256 + B) // 100``, i.e. PlanarRecon's id + 1.
 
-    Args:
-        rgb: (V, 3) integer colours in 0..255.
+    Parameters
+    ----------
+    rgb : np.ndarray
+        (V, 3) integer colours in 0..255.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (V,) int64 plane ids.
 
-    Raises:
-        ValueError: if a colour is neither white nor a multiple of 100 as a 24-bit code:
-            it cannot come from the encoding (an ordinary RGB-coloured mesh, e.g. a
-            ScanNet ``_vh_clean_2.ply``, would otherwise decode to arbitrary ids).
+    Raises
+    ------
+    ValueError
+        if a colour is neither white nor a multiple of 100 as a 24-bit code:
+        it cannot come from the encoding (an ordinary RGB-coloured mesh, e.g. a
+        ScanNet ``_vh_clean_2.ply``, would otherwise decode to arbitrary ids).
     """
     rgb = np.asarray(rgb)
     if rgb.ndim != 2 or rgb.shape[1] != 3:
@@ -96,18 +108,27 @@ def write_plane_mesh_ply(
     green, blue, and faces as ``list uchar int vertex_indices``, written directly with
     numpy (not trimesh's exporter, which adds an alpha channel).
 
-    Args:
-        path: the ``.ply`` file to write; its folder must exist.
-        vertices: (V, 3) float vertex positions.
-        faces: (F, 3) integer vertex indices into ``vertices``.
-        vertex_plane_ids: (V,) project plane ids, 0 = non-planar.
+    Parameters
+    ----------
+    path : str or Path
+        the ``.ply`` file to write; its folder must exist.
+    vertices : np.ndarray
+        (V, 3) float vertex positions.
+    faces : np.ndarray
+        (F, 3) integer vertex indices into ``vertices``.
+    vertex_plane_ids : np.ndarray
+        (V,) project plane ids, 0 = non-planar.
 
-    Returns:
+    Returns
+    -------
+    Path
         ``path``.
 
-    Raises:
-        ValueError: on wrong shapes, face indices out of range, or ids that
-            :func:`encode_plane_colors` rejects.
+    Raises
+    ------
+    ValueError
+        on wrong shapes, face indices out of range, or ids that
+        :func:`encode_plane_colors` rejects.
     """
     path = Path(path)
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -185,20 +206,29 @@ def read_plane_mesh_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.nd
     with or without alpha) is accepted and vertices are neither merged nor reordered;
     polygons with more than three corners come back fan-triangulated by trimesh.
 
-    Args:
-        path: the ``.ply`` file.
+    Parameters
+    ----------
+    path : str or Path
+        the ``.ply`` file.
 
-    Returns:
-        vertices: (V, 3) float64 positions, in file order.
-        faces: (F, 3) int64 vertex indices.
-        vertex_plane_ids: (V,) int64 project plane ids, 0 = non-planar.
+    Returns
+    -------
+    vertices : np.ndarray
+        (V, 3) float64 positions, in file order.
+    faces : np.ndarray
+        (F, 3) int64 vertex indices.
+    vertex_plane_ids : np.ndarray
+        (V,) int64 project plane ids, 0 = non-planar.
 
-    Raises:
-        FileNotFoundError: if ``path`` does not exist.
-        PlaneMeshFormatError: naming the file, if it is not a readable PLY mesh with
-            faces, is truncated, has a face index outside the vertices or a non-finite
-            vertex (naming the entry), has no vertex colours, or has colours outside the
-            encoding.
+    Raises
+    ------
+    FileNotFoundError
+        if ``path`` does not exist.
+    PlaneMeshFormatError
+        naming the file, if it is not a readable PLY mesh with
+        faces, is truncated, has a face index outside the vertices or a non-finite
+        vertex (naming the entry), has no vertex colours, or has colours outside the
+        encoding.
     """
     path = Path(path)
     if not path.is_file():

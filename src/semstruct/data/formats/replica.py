@@ -54,15 +54,23 @@ class ReplicaFormatError(ValueError):
 class ReplicaScene(RGBDFrames):
     """A Replica scene folder (NICE-SLAM layout) with frames loaded lazily by frame id.
 
-    Attributes:
-        folder: the scene folder.
-        frame_ids: sorted ids of the frames with a finite pose, length N.
-        poses: (N, 4, 4) float64 camera-to-world matrices, OpenCV camera frame, in
-            ``frame_ids`` order.
-        K: (3, 3) float64 pinhole intrinsics (given to the reader; not stored in the folder).
-        image_size: (width, height) of the frames.
-        depth_scale: depth PNG units per metre.
-        skipped: sorted ids of the frames dropped because their pose is not finite.
+    Attributes
+    ----------
+    folder : Path
+        the scene folder.
+    frame_ids : list[int]
+        sorted ids of the frames with a finite pose, length N.
+    poses : np.ndarray
+        (N, 4, 4) float64 camera-to-world matrices, OpenCV camera frame, in
+        ``frame_ids`` order.
+    K : np.ndarray
+        (3, 3) float64 pinhole intrinsics (given to the reader; not stored in the folder).
+    image_size : tuple[int, int]
+        (width, height) of the frames.
+    depth_scale : float
+        depth PNG units per metre.
+    skipped : list[int]
+        sorted ids of the frames dropped because their pose is not finite.
     """
 
     folder: Path
@@ -133,23 +141,34 @@ def read_replica_scene(
     ``frame_ids`` and ``poses`` and listed in ``skipped``. Only the first depth PNG's
     header is read, to check the image size against ``image_size``.
 
-    Args:
-        folder: the scene folder with ``results/`` and ``traj.txt``.
-        K: (3, 3) intrinsics; defaults to NICE-SLAM's Replica camera.
-        image_size: (width, height) the frames must have.
-        depth_scale: depth PNG units per metre (NICE-SLAM's ``png_depth_scale``).
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder with ``results/`` and ``traj.txt``.
+    K : np.ndarray, optional
+        (3, 3) intrinsics; defaults to NICE-SLAM's Replica camera.
+    image_size : tuple[int, int], optional
+        (width, height) the frames must have.
+    depth_scale : float, optional
+        depth PNG units per metre (NICE-SLAM's ``png_depth_scale``).
 
-    Returns:
+    Returns
+    -------
+    ReplicaScene
         ReplicaScene of the N valid frames.
 
-    Raises:
-        FileNotFoundError: naming the path, if the folder, ``results/`` or ``traj.txt``
-            is missing.
-        ReplicaFormatError: naming the file, if a ``traj.txt`` line is not 16 numbers,
-            the colour, depth and pose frames differ (with the ids missing where, or the
-            counts), the scene has no frames, or the first depth frame is not
-            ``image_size``.
-        ValueError: on bad ``K``, ``image_size`` or ``depth_scale``.
+    Raises
+    ------
+    FileNotFoundError
+        naming the path, if the folder, ``results/`` or ``traj.txt``
+        is missing.
+    ReplicaFormatError
+        naming the file, if a ``traj.txt`` line is not 16 numbers,
+        the colour, depth and pose frames differ (with the ids missing where, or the
+        counts), the scene has no frames, or the first depth frame is not
+        ``image_size``.
+    ValueError
+        on bad ``K``, ``image_size`` or ``depth_scale``.
     """
     K, image_size = _check_intrinsics(K, image_size)
     if not np.isfinite(depth_scale) or depth_scale <= 0:
@@ -228,24 +247,37 @@ def write_replica_scene(
     must be passed again to :func:`read_replica_scene` if it is not the default. Every
     input is checked before any file is written.
 
-    Args:
-        folder: the scene folder; created if needed. Its ``results/`` must not hold
-            files and ``traj.txt`` must not exist, so frames of two scenes never mix.
-        colors: N (H, W, 3) uint8 RGB images, all of one size.
-        depths: N (H, W) depth maps in metres, 0 = invalid, each at most
-            ``65535 / depth_scale`` (10 m at the default scale).
-        poses: (N, 4, 4) camera-to-world matrices, OpenCV camera frame.
-        K: (3, 3) intrinsics of the frames (checked, not stored).
-        depth_scale: depth PNG units per metre.
-        jpeg_quality: Pillow JPEG quality (1-100).
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder; created if needed. Its ``results/`` must not hold
+        files and ``traj.txt`` must not exist, so frames of two scenes never mix.
+    colors : Sequence[np.ndarray]
+        N (H, W, 3) uint8 RGB images, all of one size.
+    depths : Sequence[np.ndarray]
+        N (H, W) depth maps in metres, 0 = invalid, each at most
+        ``65535 / depth_scale`` (10 m at the default scale).
+    poses : np.ndarray
+        (N, 4, 4) camera-to-world matrices, OpenCV camera frame.
+    K : np.ndarray, optional
+        (3, 3) intrinsics of the frames (checked, not stored).
+    depth_scale : float, optional
+        depth PNG units per metre.
+    jpeg_quality : int, optional
+        Pillow JPEG quality (1-100).
 
-    Returns:
+    Returns
+    -------
+    Path
         The scene folder.
 
-    Raises:
-        ValueError: on wrong shapes, sizes or dtypes, unequal counts, or depths that
-            are negative, non-finite or beyond the 16-bit range.
-        FileExistsError: if ``results/`` already holds files or ``traj.txt`` exists.
+    Raises
+    ------
+    ValueError
+        on wrong shapes, sizes or dtypes, unequal counts, or depths that
+        are negative, non-finite or beyond the 16-bit range.
+    FileExistsError
+        if ``results/`` already holds files or ``traj.txt`` exists.
     """
     folder = Path(folder)
     n = len(colors)

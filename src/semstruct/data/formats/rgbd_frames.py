@@ -132,13 +132,20 @@ def valid_poses(poses: np.ndarray, frame_ids: list[int], source: Path, error: ty
     and a last row ``0 0 0 1`` (within 1e-3); anything else, an all-zero matrix say, is
     an error, as is a scene where no frame is left.
 
-    Args:
-        poses: (N, 4, 4) matrices in ``frame_ids`` order.
-        frame_ids: the frame id of each pose.
-        source: the file (or folder) the poses came from, for messages.
-        error: the layout's format error.
+    Parameters
+    ----------
+    poses : np.ndarray
+        (N, 4, 4) matrices in ``frame_ids`` order.
+    frame_ids : list[int]
+        the frame id of each pose.
+    source : Path
+        the file (or folder) the poses came from, for messages.
+    error : type[ValueError]
+        the layout's format error.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, list[int]]
         ``(valid, skipped)``: a boolean mask over the N poses and the skipped frame ids.
     """
     poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
@@ -176,18 +183,24 @@ class RGBDFrames:
     def color(self, frame_id: int) -> np.ndarray:
         """Colour image of frame ``frame_id`` as an (H, W, 3) uint8 RGB array.
 
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            format_error: naming the file, if it is unreadable or not 8-bit RGB.
+        Raises
+        ------
+        KeyError
+            if the frame does not exist or was skipped.
+        format_error
+            naming the file, if it is unreadable or not 8-bit RGB.
         """
         return read_rgb(frame_path(self.folder, self._color_files, self.skipped, frame_id), self.format_error)
 
     def depth(self, frame_id: int) -> np.ndarray:
         """Depth map of frame ``frame_id`` as an (H, W) float32 array in metres, 0 = invalid.
 
-        Raises:
-            KeyError: if the frame does not exist or was skipped.
-            format_error: naming the file, if it is unreadable or not a 16-bit single-channel image.
+        Raises
+        ------
+        KeyError
+            if the frame does not exist or was skipped.
+        format_error
+            naming the file, if it is unreadable or not a 16-bit single-channel image.
         """
         path = frame_path(self.folder, self._depth_files, self.skipped, frame_id)
         return read_depth(path, self.format_error, self.depth_units_per_metre)

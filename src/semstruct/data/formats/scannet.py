@@ -42,13 +42,20 @@ class ScanNetFormatError(ValueError):
 class ScanNetScene(RGBDFrames):
     """A ScanNet raw-export scene folder with frames loaded lazily by frame id.
 
-    Attributes:
-        folder: the scene folder.
-        frame_ids: sorted ids of the frames with a finite pose, length N.
-        poses: (N, 4, 4) float64 camera-to-world matrices, in ``frame_ids`` order.
-        intrinsic_color: (4, 4) float64, K of the colour camera in the top-left 3x3.
-        intrinsic_depth: (4, 4) float64, K of the depth camera in the top-left 3x3.
-        skipped: sorted ids of the frames dropped because their pose is not finite.
+    Attributes
+    ----------
+    folder : Path
+        the scene folder.
+    frame_ids : list[int]
+        sorted ids of the frames with a finite pose, length N.
+    poses : np.ndarray
+        (N, 4, 4) float64 camera-to-world matrices, in ``frame_ids`` order.
+    intrinsic_color : np.ndarray
+        (4, 4) float64, K of the colour camera in the top-left 3x3.
+    intrinsic_depth : np.ndarray
+        (4, 4) float64, K of the depth camera in the top-left 3x3.
+    skipped : list[int]
+        sorted ids of the frames dropped because their pose is not finite.
     """
 
     folder: Path
@@ -97,20 +104,27 @@ def read_scannet_scene(folder: str | Path) -> ScanNetScene:
     a non-finite value (``-inf`` in ScanNet for lost tracking, or ``nan``) are left out of
     ``frame_ids`` and ``poses`` and listed in ``skipped``, as in NeuralRecon.
 
-    Args:
-        folder: the scene folder with ``color/``, ``depth/``, ``pose/`` and ``intrinsic/``.
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder with ``color/``, ``depth/``, ``pose/`` and ``intrinsic/``.
 
-    Returns:
+    Returns
+    -------
+    ScanNetScene
         ScanNetScene of the N valid frames.
 
-    Raises:
-        FileNotFoundError: naming the path, if the folder, a subfolder or an intrinsic
-            file is missing.
-        ScanNetFormatError: naming the file, if a pose or intrinsic is not 4x4 numbers
-            (with the shape found), an intrinsic is not finite, the frame ids of
-            ``color/``, ``depth/`` and ``pose/`` differ (with the ids missing where), a
-            finite pose is not a rigid transform (naming its frame), or the scene has no
-            frames or no frame with a finite pose.
+    Raises
+    ------
+    FileNotFoundError
+        naming the path, if the folder, a subfolder or an intrinsic
+        file is missing.
+    ScanNetFormatError
+        naming the file, if a pose or intrinsic is not 4x4 numbers
+        (with the shape found), an intrinsic is not finite, the frame ids of
+        ``color/``, ``depth/`` and ``pose/`` differ (with the ids missing where), a
+        finite pose is not a rigid transform (naming its frame), or the scene has no
+        frames or no frame with a finite pose.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -184,24 +198,38 @@ def write_scannet_scene(
     ``extrinsic_color.txt``/``extrinsic_depth.txt`` as SensReader writes them. Every
     input is checked before any file is written.
 
-    Args:
-        folder: the scene folder; created if needed. Its ``color/``, ``depth/`` and
-            ``pose/`` must not hold files yet, so frames of two scenes never mix.
-        colors: N (H, W, 3) uint8 RGB images.
-        depths: N (H', W') depth maps in metres, 0 = invalid, each at most 65.535 m.
-        poses: (N, 4, 4) camera-to-world matrices.
-        intrinsic_color: (3, 3) K or (4, 4) intrinsic of the colour camera.
-        intrinsic_depth: the same for the depth camera; defaults to ``intrinsic_color``.
-        frame_ids: N distinct non-negative frame indices; defaults to 0..N-1.
-        jpeg_quality: Pillow JPEG quality (1-100).
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder; created if needed. Its ``color/``, ``depth/`` and
+        ``pose/`` must not hold files yet, so frames of two scenes never mix.
+    colors : Sequence[np.ndarray]
+        N (H, W, 3) uint8 RGB images.
+    depths : Sequence[np.ndarray]
+        N (H', W') depth maps in metres, 0 = invalid, each at most 65.535 m.
+    poses : np.ndarray
+        (N, 4, 4) camera-to-world matrices.
+    intrinsic_color : np.ndarray
+        (3, 3) K or (4, 4) intrinsic of the colour camera.
+    intrinsic_depth : np.ndarray, optional
+        the same for the depth camera; defaults to ``intrinsic_color``.
+    frame_ids : Sequence[int], optional
+        N distinct non-negative frame indices; defaults to 0..N-1.
+    jpeg_quality : int, optional
+        Pillow JPEG quality (1-100).
 
-    Returns:
+    Returns
+    -------
+    Path
         The scene folder.
 
-    Raises:
-        ValueError: on wrong shapes or dtypes, unequal counts, bad frame ids, or depths
-            that are negative, non-finite or beyond 65.535 m.
-        FileExistsError: if ``color/``, ``depth/`` or ``pose/`` already hold files.
+    Raises
+    ------
+    ValueError
+        on wrong shapes or dtypes, unequal counts, bad frame ids, or depths
+        that are negative, non-finite or beyond 65.535 m.
+    FileExistsError
+        if ``color/``, ``depth/`` or ``pose/`` already hold files.
     """
     folder = Path(folder)
     n = len(colors)

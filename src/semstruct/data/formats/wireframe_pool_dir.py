@@ -20,9 +20,12 @@ GT_NAME = "gt.obj"
 def read_pool_dir(path: str | Path, pool_name: str = "real") -> WireframePool:
     """Read every ``<building>/<name>.obj`` beside its ``<building>/gt.obj`` into a pool.
 
-    Raises:
-        FileNotFoundError: ``path`` is not a folder, or a building folder has no ``gt.obj``.
-        ValueError: the folder holds no items.
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` is not a folder, or a building folder has no ``gt.obj``.
+    ValueError
+        the folder holds no items.
     """
     root = Path(path)
     if not root.is_dir():

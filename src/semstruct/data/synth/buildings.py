@@ -255,15 +255,22 @@ def random_building(rng: np.random.Generator, roof: str | None = None) -> Wirefr
     uniformly in ``[-50, 50]^2`` m. The graph is connected, has no duplicate vertices
     (all pairwise distances > 0.1 m) and no duplicate or degenerate edges.
 
-    Args:
-        rng: source of every random draw; the result is a deterministic function of it.
-        roof: one of ``ROOF_TYPES``, or None to draw one uniformly.
+    Parameters
+    ----------
+    rng : np.random.Generator
+        source of every random draw; the result is a deterministic function of it.
+    roof : str, optional
+        one of ``ROOF_TYPES``, or None to draw one uniformly.
 
-    Returns:
+    Returns
+    -------
+    Wireframe
         Wireframe with 10–26 vertices (metres, ``z >= 0``) and 15–39 edges.
 
-    Raises:
-        ValueError: if ``roof`` is not None and not in ``ROOF_TYPES``.
+    Raises
+    ------
+    ValueError
+        if ``roof`` is not None and not in ``ROOF_TYPES``.
     """
     vertices, edges = _local_building(rng, roof)
     angle = rng.uniform(0.0, 2.0 * np.pi)
@@ -279,15 +286,22 @@ def random_scene(rng: np.random.Generator, n_edges_target: int = 200) -> Wirefra
     house's bounding circle plus a 3 m gap, each randomly yawed and jittered inside its
     cell, so no two houses overlap. The result has one connected component per house.
 
-    Args:
-        rng: source of every random draw.
-        n_edges_target: minimum number of edges, >= 1.
+    Parameters
+    ----------
+    rng : np.random.Generator
+        source of every random draw.
+    n_edges_target : int, optional
+        minimum number of edges, >= 1.
 
-    Returns:
+    Returns
+    -------
+    Wireframe
         Wireframe with at least ``n_edges_target`` edges.
 
-    Raises:
-        ValueError: if ``n_edges_target < 1``.
+    Raises
+    ------
+    ValueError
+        if ``n_edges_target < 1``.
     """
     if int(n_edges_target) != n_edges_target or n_edges_target < 1:
         raise ValueError(f"n_edges_target must be a positive integer, got {n_edges_target!r}")

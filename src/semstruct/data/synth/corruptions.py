@@ -180,12 +180,18 @@ def delete_vertex(wf: Wireframe, rng: np.random.Generator, severity: float) -> C
     Deletes ``max(1, round(severity * 3))`` distinct vertices (one for severity <= 1/6, as
     in Pool 3 and Fig. 7.6 WF3), then re-indexes the remaining vertices in their order.
 
-    Args:
-        wf: wireframe with N vertices, M edges.
-        rng: source of the random choice.
-        severity: in [0, 1].
+    Parameters
+    ----------
+    wf : Wireframe
+        wireframe with N vertices, M edges.
+    rng : np.random.Generator
+        source of the random choice.
+    severity : float
+        in [0, 1].
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``N - vertices_deleted`` vertices; ``edges_deleted`` counts the
         edge rows that touched a deleted vertex.
     """
@@ -204,7 +210,9 @@ def split_and_perturb_edges(wf: Wireframe, rng: np.random.Generator, severity: f
     by a uniform distance up to ``severity * 0.15 * edge length``. Original vertices do
     not move and the chain keeps the topology: the edge's endpoints stay connected.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``N + split_vertices_added`` vertices; ``split_displacement_sum`` is
         the exact total distance of the new vertices from their edge lines.
     """
@@ -224,7 +232,9 @@ def split_and_drop_pieces(wf: Wireframe, rng: np.random.Generator, severity: flo
     (Fig. 7.6: "removed parts of the edges, but same vertices"), so split vertices whose
     both pieces were dropped are left isolated.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``N + split_vertices_added`` vertices and a strictly smaller total
         edge length; ``edges_deleted`` counts the dropped pieces.
     """
@@ -251,7 +261,9 @@ def split_edges(wf: Wireframe, rng: np.random.Generator, severity: float) -> Cor
     replaced by a chain of 2–4 collinear edges: "edges split into several, maintaining
     geometrical and topological accuracy" — the union of the segments is unchanged.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``N + split_vertices_added`` vertices and
         ``M + split_vertices_added`` edges.
     """
@@ -269,7 +281,9 @@ def remove_fraction(wf: Wireframe, rng: np.random.Generator, severity: float) ->
     edges, then ``round(severity * 0.3 * M')`` (at least one if any is left) of the ``M'``
     remaining edges; vertices left without edges stay.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted; ``edges_deleted`` counts both the incident and the directly removed edges.
     """
     severity = _check_severity(severity)
@@ -289,7 +303,9 @@ def add_wrong_edges(wf: Wireframe, rng: np.random.Generator, severity: float) ->
     pairs) distinct new edges, drawn uniformly among unconnected pairs, appended after the
     existing edge rows.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``M + edges_added`` edges and no duplicate edges beyond those of ``wf``.
     """
     severity = _check_severity(severity)
@@ -312,7 +328,9 @@ def duplicate_vertices(wf: Wireframe, rng: np.random.Generator, severity: float)
     ``severity * [0.05, 0.1]`` length scales; of its ``d`` incident edge rows a random
     ``r`` in ``[1, d - 1]`` are reconnected to the copy (none if ``d < 2``).
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with ``N + vertices_duplicated`` vertices and the same number of edges;
         ``vertices_moved`` and ``displacement_sum`` describe the copies' offsets.
     """
@@ -355,20 +373,30 @@ def move_vertices(
     Explicit mode: vertex ``indices[k]`` is moved by ``offsets[k]``, whatever the
     severity (which is still validated), e.g. to move one vertex in small increments.
 
-    Args:
-        wf: wireframe with N vertices.
-        rng: source of the random choices (unused in explicit mode).
-        severity: in [0, 1].
-        indices: optional (K,) distinct vertex indices in ``[0, N)``.
-        offsets: optional (K, 3) offsets in metres; requires ``indices``.
+    Parameters
+    ----------
+    wf : Wireframe
+        wireframe with N vertices.
+    rng : np.random.Generator
+        source of the random choices (unused in explicit mode).
+    severity : float
+        in [0, 1].
+    indices : np.ndarray, optional
+        optional (K,) distinct vertex indices in ``[0, N)``.
+    offsets : np.ndarray, optional
+        optional (K, 3) offsets in metres; requires ``indices``.
 
-    Returns:
+    Returns
+    -------
+    Corrupted
         Corrupted with the same edges; ``vertices_moved`` counts the non-zero offsets and
         ``displacement_sum`` is the sum of their norms.
 
-    Raises:
-        ValueError: on a bad severity, ``offsets`` without ``indices``, repeated or
-            out-of-range indices, or an offsets shape other than (K, 3).
+    Raises
+    ------
+    ValueError
+        on a bad severity, ``offsets`` without ``indices``, repeated or
+        out-of-range indices, or an offsets shape other than (K, 3).
     """
     severity = _check_severity(severity)
     if indices is not None:
@@ -414,8 +442,10 @@ CORRUPTIONS: dict[str, Callable[..., Corrupted]] = {
 def corrupt(wf: Wireframe, rng: np.random.Generator, name: str, severity: float) -> Corrupted:
     """Apply the corruption called ``name`` (a key of ``CORRUPTIONS``) at ``severity``.
 
-    Raises:
-        ValueError: for an unknown name (listing the known ones) or a bad severity.
+    Raises
+    ------
+    ValueError
+        for an unknown name (listing the known ones) or a bad severity.
     """
     if name not in CORRUPTIONS:
         raise ValueError(f"unknown corruption {name!r}; known: {', '.join(CORRUPTIONS)}")
@@ -457,12 +487,17 @@ def fig7_6_wireframes(gt: Wireframe, rng: np.random.Generator) -> dict[str, Corr
       outside the GT's bounding sphere, the rest and all GT edges deleted, and the
       survivors joined by a random path of new edges.
 
-    Args:
-        gt: ground truth with at least 2 vertices and 1 edge.
-        rng: source of every random draw, consumed in the order WF1..WF4.
+    Parameters
+    ----------
+    gt : Wireframe
+        ground truth with at least 2 vertices and 1 edge.
+    rng : np.random.Generator
+        source of every random draw, consumed in the order WF1..WF4.
 
-    Raises:
-        ValueError: if ``gt`` is too small.
+    Raises
+    ------
+    ValueError
+        if ``gt`` is too small.
     """
     if gt.n_vertices < 2 or gt.n_edges < 1:
         raise ValueError(f"fig7_6_wireframes needs >= 2 vertices and >= 1 edge, got {gt.n_vertices} and {gt.n_edges}")

@@ -23,13 +23,19 @@ __all__ = ["EditedVideo", "simulate_edit", "boundary_probabilities"]
 class EditedVideo:
     """An edited video made of clips of raw footage joined by hard cuts.
 
-    Attributes:
-        frames: ``(T, H, W, 3) uint8`` RGB frames.
-        fps: frame rate.
-        class_maps: ``(T, H, W) uint8`` per-pixel labels carried over from the footage.
-        cuts: ``(K,) int64`` frame indices where a new shot starts, ascending, excluding 0.
-        sources: one ``(footage_index, start, end)`` per shot, ``end`` exclusive, in
-            frames of that footage; shot ``j`` occupies ``[cuts[j-1], cuts[j])`` here.
+    Attributes
+    ----------
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8`` RGB frames.
+    fps : float
+        frame rate.
+    class_maps : np.ndarray
+        ``(T, H, W) uint8`` per-pixel labels carried over from the footage.
+    cuts : np.ndarray
+        ``(K,) int64`` frame indices where a new shot starts, ascending, excluding 0.
+    sources : list[tuple[int, int, int]]
+        one ``(footage_index, start, end)`` per shot, ``end`` exclusive, in
+        frames of that footage; shot ``j`` occupies ``[cuts[j-1], cuts[j])`` here.
     """
 
     frames: np.ndarray
@@ -74,15 +80,24 @@ def simulate_edit(
     lengths in ``clip_seconds``. With one footage, a clip must start at least
     ``clip_seconds[1]`` away from where the previous clip ended, so the cut still jumps.
 
-    Args:
-        footages: raw takes with equal frame size and fps.
-        rng: source of randomness.
-        n_clips: inclusive range of the number of clips.
-        clip_seconds: range of clip durations in seconds.
-        editor_noise: probability mass spread uniformly over boundary frames.
-        sharpness: exponent k in ``suitability**k``.
+    Parameters
+    ----------
+    footages : list[RawFootage]
+        raw takes with equal frame size and fps.
+    rng : np.random.Generator
+        source of randomness.
+    n_clips : tuple[int, int], optional
+        inclusive range of the number of clips.
+    clip_seconds : tuple[float, float], optional
+        range of clip durations in seconds.
+    editor_noise : float, optional
+        probability mass spread uniformly over boundary frames.
+    sharpness : float, optional
+        exponent k in ``suitability**k``.
 
-    Returns:
+    Returns
+    -------
+    EditedVideo
         ``EditedVideo``; ``cuts`` has one entry per clip after the first.
     """
     if not footages:

@@ -67,14 +67,20 @@ _SUIT_SIGMA_S = 0.25
 class RawFootage:
     """One unedited take with per-frame ground truth.
 
-    Attributes:
-        frames: ``(T, H, W, 3) uint8`` RGB frames.
-        fps: frame rate in frames per second.
-        class_maps: ``(T, H, W) uint8`` per-pixel labels, 0 background, indices into
-            ``CLASS_NAMES`` (stand-in for the Mask R-CNN labels of §6.4.1).
-        suitability: ``(T,) float64`` in [0, 1], ground-truth cut suitability (module
-            docstring gives the rule).
-        motion_state: ``(T,) int8`` codes into ``MOTION_STATES``.
+    Attributes
+    ----------
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8`` RGB frames.
+    fps : float
+        frame rate in frames per second.
+    class_maps : np.ndarray
+        ``(T, H, W) uint8`` per-pixel labels, 0 background, indices into
+        ``CLASS_NAMES`` (stand-in for the Mask R-CNN labels of §6.4.1).
+    suitability : np.ndarray
+        ``(T,) float64`` in [0, 1], ground-truth cut suitability (module
+        docstring gives the rule).
+    motion_state : np.ndarray
+        ``(T,) int8`` codes into ``MOTION_STATES``.
     """
 
     frames: np.ndarray
@@ -229,16 +235,25 @@ def generate_footage(
 ) -> RawFootage:
     """Film one procedural take (see the module docstring for the scene and the rule).
 
-    Args:
-        rng: source of all randomness; the same seed gives the same footage.
-        n_frames: T, number of frames.
-        width, height: W, H of the frames in pixels.
-        fps: frame rate; durations of motions are set in seconds, so they scale with it.
-        n_actors: inclusive range of the number of actors.
-        actor_scale: multiplies the actors' height (0.28–0.4 of the frame height at 1);
-            larger values film closer shots, where actions stay visible at small frame sizes.
+    Parameters
+    ----------
+    rng : np.random.Generator
+        source of all randomness; the same seed gives the same footage.
+    n_frames : int, optional
+        T, number of frames.
+    width, height : int, optional
+        W, H of the frames in pixels.
+    fps : float, optional
+        frame rate; durations of motions are set in seconds, so they scale with it.
+    n_actors : tuple[int, int], optional
+        inclusive range of the number of actors.
+    actor_scale : float, optional
+        multiplies the actors' height (0.28–0.4 of the frame height at 1);
+        larger values film closer shots, where actions stay visible at small frame sizes.
 
-    Returns:
+    Returns
+    -------
+    RawFootage
         ``RawFootage`` with frames ``(T, H, W, 3) uint8``, class maps ``(T, H, W) uint8``,
         suitability ``(T,)`` and motion states ``(T,)``.
     """

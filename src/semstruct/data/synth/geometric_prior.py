@@ -25,14 +25,22 @@ from semstruct.types.point_cloud import PointCloud
 class DepthErrorModel:
     """A monocular depth network's errors, applied to a true depth map.
 
-    Attributes:
-        scale: std of the global multiplicative error (a network's metric scale is uncertain).
-        shift: std of the global additive error, metres.
-        warp: amplitude of a smooth relative warp (low-frequency bias), as a fraction of depth.
-        warp_scale: spatial scale of the warp as a fraction of the image width.
-        edge_bleed: pixels over which depth bleeds across depth discontinuities.
-        noise: std of the per-pixel relative noise.
-        strength: one knob that multiplies every error (0 = perfect depth), for the ablation.
+    Attributes
+    ----------
+    scale : float
+        std of the global multiplicative error (a network's metric scale is uncertain).
+    shift : float
+        std of the global additive error, metres.
+    warp : float
+        amplitude of a smooth relative warp (low-frequency bias), as a fraction of depth.
+    warp_scale : float
+        spatial scale of the warp as a fraction of the image width.
+    edge_bleed : int
+        pixels over which depth bleeds across depth discontinuities.
+    noise : float
+        std of the per-pixel relative noise.
+    strength : float
+        one knob that multiplies every error (0 = perfect depth), for the ablation.
     """
 
     scale: float = 0.05
@@ -105,7 +113,9 @@ class DUSt3RPrior:
     def reconstruct(self, image_paths: list[str | Path], niter: int = 300) -> dict[str, list[np.ndarray]]:
         """Run DUSt3R on the images and align them globally.
 
-        Returns:
+        Returns
+        -------
+        dict[str, list[np.ndarray]]
             ``{"points": [(H, W, 3)], "poses": [(4, 4) camera-to-world], "focals": [float],
             "confidence": [(H, W)]}`` per image, in DUSt3R's arbitrary-scale world frame.
         """
@@ -141,13 +151,22 @@ def observe(
 ) -> PointCloud:
     """Vertex features f_v = {p_v, n_v, s_v} (Eq. 7.1) of one frame from the prior's depth.
 
-    Args:
-        depth: (H, W) the prior's depth, metres, 0 = invalid.
-        K, cam_to_world: intrinsics (3, 3) and pose (4, 4) of the frame.
-        semantics: (H, W) int semantic labels; plane_ids: (H, W) int GT plane ids (evaluation only).
-        stride: keep every ``stride``-th pixel row and column.
+    Parameters
+    ----------
+    depth : np.ndarray
+        (H, W) the prior's depth, metres, 0 = invalid.
+    K, cam_to_world : np.ndarray
+        intrinsics (3, 3) and pose (4, 4) of the frame.
+    semantics : np.ndarray
+        (H, W) int semantic labels
+    plane_ids : np.ndarray
+        (H, W) int GT plane ids (evaluation only)
+    stride : int, optional
+        keep every ``stride``-th pixel row and column.
 
-    Returns:
+    Returns
+    -------
+    PointCloud
         The frame's points in the world frame, with their normals, labels and pixel indices;
         pixels without a usable normal are dropped.
     """

@@ -48,8 +48,10 @@ def write_object_dataset(
     Object ``i`` and its cameras come from the generator seeded ``(seed, i)``. Images are
     ``size × size`` RGBA (alpha = object coverage). Returns the object folders.
 
-    Raises:
-        ValueError: for ``n_objects < 1``, ``views < 1``, ``size < 8``, an unknown category or style.
+    Raises
+    ------
+    ValueError
+        for ``n_objects < 1``, ``views < 1``, ``size < 8``, an unknown category or style.
     """
     if style not in STYLES:
         raise ValueError(f"style must be one of {STYLES}, got {style!r}")
@@ -105,8 +107,10 @@ class ObjectViews:
 def read_object_dataset(folders: list[str | Path]) -> ObjectViews:
     """Read object folders written by :func:`write_object_dataset` (``transforms.json`` + RGBA PNGs).
 
-    Raises:
-        ValueError: for no folders, or folders whose images or intrinsics differ in size.
+    Raises
+    ------
+    ValueError
+        for no folders, or folders whose images or intrinsics differ in size.
     """
     if not folders:
         raise ValueError("no object folders given")

@@ -112,8 +112,10 @@ def make_fragment_scene(index: int, rng: np.random.Generator, settings: Fragment
 
     A room too cluttered to walk through, or whose walk yields no full fragment, is redrawn.
 
-    Raises:
-        ValueError: if ``attempts`` rooms in a row give no fragment.
+    Raises
+    ------
+    ValueError
+        if ``attempts`` rooms in a row give no fragment.
     """
     s = settings
     for _ in range(attempts):

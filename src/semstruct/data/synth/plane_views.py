@@ -35,8 +35,10 @@ def random_room_views(
 ) -> RoomViews:
     """A random room and its rendered walkthrough; a room too cluttered to walk through is redrawn.
 
-    Raises:
-        ValueError: if ``attempts`` rooms in a row admit no free walkthrough.
+    Raises
+    ------
+    ValueError
+        if ``attempts`` rooms in a row admit no free walkthrough.
     """
     for _ in range(attempts):
         scene = random_room(rng)
@@ -99,10 +101,14 @@ def observe_setups(
 ) -> list[dict]:
     """Every room in every setup: the prior's cloud and the same frames with perfect depth.
 
-    Args:
-        setups: ``(name, kind, n_views)`` with ``kind`` as in :func:`setup_frames`.
+    Parameters
+    ----------
+    setups : list[tuple[str, str, int]]
+        ``(name, kind, n_views)`` with ``kind`` as in :func:`setup_frames`.
 
-    Returns:
+    Returns
+    -------
+    list[dict]
         Dicts with ``scene`` (index into ``views_list``), ``setup`` (name), ``frames``,
         ``cloud`` (through ``errors``) and ``truth`` (perfect depth, the reference surface).
     """

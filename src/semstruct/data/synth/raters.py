@@ -58,13 +58,17 @@ def _check_columns(columns: Sequence[str], source: str) -> None:
 def validate_rankings(df: pd.DataFrame) -> None:
     """Check that ``df`` is a triplet ranking table (see the module docstring).
 
-    Args:
-        df: the table to check; rows are referred to by their position in messages.
+    Parameters
+    ----------
+    df : pd.DataFrame
+        the table to check; rows are referred to by their position in messages.
 
-    Raises:
-        ValueError: on missing or unexpected columns, a non-string or empty value, a
-            ranking that is not a permutation of ``"abc"``, or an item repeated within
-            a triplet; the message names the row and the problem.
+    Raises
+    ------
+    ValueError
+        on missing or unexpected columns, a non-string or empty value, a
+        ranking that is not a permutation of ``"abc"``, or an item repeated within
+        a triplet; the message names the row and the problem.
     """
     _check_columns(list(df.columns), "rankings table")
     _check_rows(df, lambda pos: f"rankings table, row {pos}")
@@ -79,19 +83,26 @@ def read_rankings_csv(path: str | PathLike[str]) -> pd.DataFrame:
     Line numbers in messages are physical lines of the file, the header being line 1;
     blank lines are skipped.
 
-    Args:
-        path: the CSV file (UTF-8).
+    Parameters
+    ----------
+    path : str or PathLike[str]
+        the CSV file (UTF-8).
 
-    Returns:
+    Returns
+    -------
+    pd.DataFrame
         (T, 5) DataFrame with columns ``rater, item_a, item_b, item_c, ranking`` in that
         order, all values strings.
 
-    Raises:
-        FileNotFoundError: if the file does not exist.
-        ValueError: for an empty file, missing or unexpected columns, a row with the wrong
-            number of fields, an empty value, a ranking that is not a permutation of
-            ``"abc"``, or an item repeated within a triplet; the message names the file,
-            the line (for row problems) and the problem.
+    Raises
+    ------
+    FileNotFoundError
+        if the file does not exist.
+    ValueError
+        for an empty file, missing or unexpected columns, a row with the wrong
+        number of fields, an empty value, a ranking that is not a permutation of
+        ``"abc"``, or an item repeated within a triplet; the message names the file,
+        the line (for row problems) and the problem.
     """
     try:
         with open(path, newline="", encoding="utf-8") as handle:
@@ -120,12 +131,17 @@ def read_rankings_csv(path: str | PathLike[str]) -> pd.DataFrame:
 def write_rankings_csv(df: pd.DataFrame, path: str | PathLike[str]) -> None:
     """Write a triplet ranking table as CSV (header line, no index column).
 
-    Args:
-        df: a table that passes :func:`validate_rankings`.
-        path: the destination file; overwritten if it exists.
+    Parameters
+    ----------
+    df : pd.DataFrame
+        a table that passes :func:`validate_rankings`.
+    path : str or PathLike[str]
+        the destination file; overwritten if it exists.
 
-    Raises:
-        ValueError: if ``df`` is not a valid ranking table.
+    Raises
+    ------
+    ValueError
+        if ``df`` is not a valid ranking table.
     """
     validate_rankings(df)
     df[list(COLUMNS)].to_csv(path, index=False)
@@ -134,10 +150,14 @@ def write_rankings_csv(df: pd.DataFrame, path: str | PathLike[str]) -> None:
 def ordered_triplets(df: pd.DataFrame) -> np.ndarray:
     """The items of each triplet, best to worst.
 
-    Args:
-        df: (T, 5) triplet ranking table.
+    Parameters
+    ----------
+    df : pd.DataFrame
+        (T, 5) triplet ranking table.
 
-    Returns:
+    Returns
+    -------
+    np.ndarray
         (T, 3) object array of item ids; row t is the triplet of row t of ``df``
         reordered by its ``ranking``.
     """
@@ -181,31 +201,45 @@ def simulate_panel(
     ``quality + features @ beta_r + eps``, with ``eps ~ N(0, noise_r**2)`` drawn
     independently per item and presentation. Exact utility ties keep the shown order.
 
-    Args:
-        quality: (n_items,) latent quality, indexed by unique string item ids; higher is
-            better. ``n_items >= 3``.
-        n_raters: number of raters, >= 1; ids are ``"r00", "r01", ...``.
-        triplets_per_rater: triplets ranked by each rater, >= 1.
-        noise: base noise scale, >= 0 (0 gives noise-free rankings).
-        bias_scale: standard deviation of the per-rater feature weights, >= 0; unused
-            when ``features`` is None.
-        rng: a numpy Generator or an integer seed; the output is a deterministic
-            function of it.
-        features: optional (n_items, n_features) numeric table indexed by item id
-            (e.g. counts of each corruption operation), covering every item of
-            ``quality``.
-        groups: optional item id → group label (e.g. the ground-truth building an item
-            reconstructs). When given, each triplet is drawn within one group, the group
-            uniformly among those with at least 3 items, as experts compare
-            reconstructions of the same model.
-        noise_log_sd: standard deviation of the log of the per-rater noise factor, >= 0.
+    Parameters
+    ----------
+    quality : pd.Series
+        (n_items,) latent quality, indexed by unique string item ids; higher is
+        better. ``n_items >= 3``.
+    n_raters : int
+        number of raters, >= 1; ids are ``"r00", "r01", ...``.
+    triplets_per_rater : int
+        triplets ranked by each rater, >= 1.
+    noise : float
+        base noise scale, >= 0 (0 gives noise-free rankings).
+    bias_scale : float
+        standard deviation of the per-rater feature weights, >= 0; unused
+        when ``features`` is None.
+    rng : np.random.Generator or int
+        a numpy Generator or an integer seed; the output is a deterministic
+        function of it.
+    features : pd.DataFrame, optional
+        optional (n_items, n_features) numeric table indexed by item id
+        (e.g. counts of each corruption operation), covering every item of
+        ``quality``.
+    groups : pd.Series, optional
+        optional item id → group label (e.g. the ground-truth building an item
+        reconstructs). When given, each triplet is drawn within one group, the group
+        uniformly among those with at least 3 items, as experts compare
+        reconstructions of the same model.
+    noise_log_sd : float, optional
+        standard deviation of the log of the per-rater noise factor, >= 0.
 
-    Returns:
+    Returns
+    -------
+    pd.DataFrame
         (n_raters * triplets_per_rater, 5) ranking table (columns ``rater, item_a,
         item_b, item_c, ranking``), grouped by rater.
 
-    Raises:
-        ValueError: on invalid sizes, scales, ids, or features.
+    Raises
+    ------
+    ValueError
+        on invalid sizes, scales, ids, or features.
     """
     if not isinstance(quality, pd.Series):
         raise ValueError("quality must be a pandas Series indexed by item id")

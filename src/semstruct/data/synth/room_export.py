@@ -17,7 +17,9 @@ from semstruct.types.plane_scene import PlaneScene
 def plane_mesh_arrays(scene: PlaneScene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The scene mesh with unshared vertices, so every vertex carries its face's plane id.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(vertices (3F, 3), faces (F, 3), vertex_plane_ids (3F,))``.
     """
     mesh = scene.mesh

@@ -55,12 +55,18 @@ def order_breaks(values: pd.Series) -> pd.Series:
 def intended_order_agreement(oriented_scores: pd.DataFrame, table: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     """How each metric orders items whose intended order is known (Fig. 7.6: WF1 best … WF4 worst).
 
-    Args:
-        oriented_scores: (n_items, n_metrics) higher-is-better scores.
-        table: pool table; items with ``corruption`` in ``order`` are compared within each building.
-        order: the ``corruption`` labels from best to worst.
+    Parameters
+    ----------
+    oriented_scores : pd.DataFrame
+        (n_items, n_metrics) higher-is-better scores.
+    table : pd.DataFrame
+        pool table; items with ``corruption`` in ``order`` are compared within each building.
+    order : list[str]
+        the ``corruption`` labels from best to worst.
 
-    Returns:
+    Returns
+    -------
+    pd.DataFrame
         Rows = metrics; ``intended order (fraction of buildings)``: how often the metric's
         strict ordering is exactly the intended one; ``mean Kendall τ``: its mean rank
         correlation with the intended order (0 for a building it cannot tell apart).
@@ -94,12 +100,18 @@ def _within_group(values: pd.Series, reference: pd.Series, groups: pd.Series, me
 def alignment_table(oriented_scores: pd.DataFrame, consensus: pd.Series, table: pd.DataFrame) -> pd.DataFrame:
     """Mean within-building Spearman and Kendall of each metric against the consensus, per pool.
 
-    Args:
-        oriented_scores: (n_items, n_metrics) higher-is-better scores.
-        consensus: (n_items,) consensus quality (e.g. Bradley–Terry abilities).
-        table: the pool table (columns ``pool`` and ``building``).
+    Parameters
+    ----------
+    oriented_scores : pd.DataFrame
+        (n_items, n_metrics) higher-is-better scores.
+    consensus : pd.Series
+        (n_items,) consensus quality (e.g. Bradley–Terry abilities).
+    table : pd.DataFrame
+        the pool table (columns ``pool`` and ``building``).
 
-    Returns:
+    Returns
+    -------
+    pd.DataFrame
         Rows = metrics, columns = MultiIndex (pool, ``spearman`` | ``kendall``).
     """
     out = {}
@@ -119,12 +131,18 @@ def alignment_table(oriented_scores: pd.DataFrame, consensus: pd.Series, table: 
 class ConsensusAnalysis:
     """The rankings of §7.2.4 reduced to one quality per item, two ways, and their agreement.
 
-    Attributes:
-        bt: Bradley–Terry log-abilities of all raters' pooled pairs (Eqs. 7.10–7.11).
-        svd: the SVD of the ratings matrix (Eqs. 7.12–7.13).
-        svd_scores: the first left singular vector, per item.
-        bt_svd_spearman: Ω, the Spearman coefficient between the two rankings.
-        agreement: per-rater fits and their correlation with each other and the consensus.
+    Attributes
+    ----------
+    bt : pd.Series
+        Bradley–Terry log-abilities of all raters' pooled pairs (Eqs. 7.10–7.11).
+    svd : SVDAnalysis
+        the SVD of the ratings matrix (Eqs. 7.12–7.13).
+    svd_scores : pd.Series
+        the first left singular vector, per item.
+    bt_svd_spearman : float
+        Ω, the Spearman coefficient between the two rankings.
+    agreement : RaterAgreement
+        per-rater fits and their correlation with each other and the consensus.
     """
 
     bt: pd.Series

@@ -67,12 +67,18 @@ def rebuild_effort(gt: Wireframe, costs: EffortCosts = EffortCosts()) -> float:
 def latent_quality(logs: pd.Series, gts: pd.Series, costs: EffortCosts = EffortCosts()) -> tuple[pd.Series, pd.DataFrame]:
     """Quality of each item as minus its correction effort, as a fraction of rebuilding.
 
-    Args:
-        logs: item id → :class:`EditLog` of the edits from its ground truth.
-        gts: item id → its ground-truth :class:`Wireframe`.
-        costs: correction costs.
+    Parameters
+    ----------
+    logs : pd.Series
+        item id → :class:`EditLog` of the edits from its ground truth.
+    gts : pd.Series
+        item id → its ground-truth :class:`Wireframe`.
+    costs : EffortCosts, optional
+        correction costs.
 
-    Returns:
+    Returns
+    -------
+    tuple[pd.Series, pd.DataFrame]
         ``(quality, features)``: quality in [−1, 0] per item (0 = perfect, −1 = rejected:
         correcting costs at least as much as rebuilding), and the per-term effort
         fractions (columns :data:`EFFORT_TERMS`) that per-rater biases act on.

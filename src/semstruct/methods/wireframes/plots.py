@@ -51,10 +51,14 @@ def metric_table_figure(
 ) -> Figure:
     """Fig. 7.6: drawings on top, the metric × wireframe table below with order-breaking cells in red.
 
-    Args:
-        wireframes: column name → wireframe, in the intended order (GT first).
-        values: rows = metrics, columns = the keys of ``wireframes``.
-        breaks: same shape, True where a value puts its wireframe out of the intended order.
+    Parameters
+    ----------
+    wireframes : dict[str, Wireframe]
+        column name → wireframe, in the intended order (GT first).
+    values : pd.DataFrame
+        rows = metrics, columns = the keys of ``wireframes``.
+    breaks : pd.DataFrame
+        same shape, True where a value puts its wireframe out of the intended order.
     """
     n = len(wireframes)
     table_height = 0.28 * (len(values) + 1)

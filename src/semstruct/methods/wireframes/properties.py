@@ -202,7 +202,9 @@ def check_properties(
     Every metric sees the same buildings and the same corrupted copies: the random state
     of each (trial, property) pair is seeded from one draw of ``rng``.
 
-    Returns:
+    Returns
+    -------
+    pd.DataFrame
         One row per (metric, property, trial) with columns ``metric, property, trial,
         passed, detail``.
     """
