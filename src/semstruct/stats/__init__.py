@@ -1,0 +1,23 @@
+"""Statistics for the claims ledger: one significance rule (:mod:`.significance`).
+
+An effect (paired differences over units, a difference of two rates, a rate against a
+reference, or a bootstrapped statistic) is estimated with a margin of ``z`` standard errors,
+and a claim's verdict is ``reproduced`` (beyond the margin in the dissertation's direction),
+``contradicted`` (beyond it the other way) or ``inconclusive`` (within it; the margin is
+then the smallest effect the sample could detect).
+"""
+
+from semstruct.stats.significance import (
+    VERDICTS,
+    Comparison,
+    Verdict,
+    bootstrap,
+    combine,
+    decided,
+    paired,
+    rate,
+    two_rates,
+    verdict,
+)
+
+__all__ = ["VERDICTS", "Comparison", "Verdict", "bootstrap", "combine", "decided", "paired", "rate", "two_rates", "verdict"]

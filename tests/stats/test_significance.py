@@ -1,0 +1,180 @@
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from semstruct.stats import Comparison, bootstrap, combine, decided, paired, rate, two_rates, verdict
+
+
+def test_paired_matches_scipy_standard_error():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 1.0, 12)
+    c = paired(a, b, "higher")
+    d = a - b
+    assert c.effect == pytest.approx(d.mean())
+    assert c.margin == pytest.approx(1.96 * sps.sem(d))  # scipy's sem is ddof=1
+    assert (c.low, c.high) == pytest.approx((d.mean() - c.margin, d.mean() + c.margin))
+    assert c.n == 12 and c.method == "paired" and c.detectable_effect == c.margin
+    assert paired(a, b, "higher", z=1.0).margin == pytest.approx(sps.sem(d))
+
+
+def test_paired_hand_computed():
+    # differences 1, 2, 3: mean 2, sample std 1, SE 1/sqrt(3)
+    c = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], +1)
+    assert c.effect == 2.0 and c.margin == pytest.approx(1.96 / math.sqrt(3))
+    assert c.verdict == "reproduced"
+    assert paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], -1).verdict == "contradicted"
+    assert paired([1.0, 2.0, 3.0], 0.0, "higher").effect == 2.0  # scalar reference
+
+
+def test_paired_one_unit_is_always_inconclusive():
+    for a, b in (([5.0], [0.0]), ([0.0], [5.0]), ([1.0], [1.0])):
+        for direction in ("higher", "lower"):
+            c = paired(a, b, direction)
+            assert c.margin == math.inf and c.verdict == "inconclusive" and c.n == 1
+            assert "no spread" in c.text() and "detectable |effect| > inf" in c.text()
+
+
+def test_paired_identical_differences_have_zero_margin():
+    c = paired([1.0, 1.0], [0.0, 0.0], "higher")
+    assert c.margin == 0.0 and c.verdict == "reproduced"
+    assert paired([0.0, 0.0], [0.0, 0.0], "higher").verdict == "inconclusive"
+
+
+def test_two_rates_agresti_caffo_by_hand():
+    c = two_rates(30, 50, 20, 50, "higher")
+    pa, pb = 31 / 52, 21 / 52
+    se = math.sqrt(pa * (1 - pa) / 52 + pb * (1 - pb) / 52)
+    assert c.effect == pytest.approx(0.2) and c.margin == pytest.approx(1.96 * se) and c.n == 100
+    assert (c.low, c.high) == pytest.approx((pa - pb - 1.96 * se, pa - pb + 1.96 * se))
+    # close to the Wald interval at this size
+    wald = math.sqrt(0.6 * 0.4 / 50 + 0.4 * 0.6 / 50)
+    assert abs(se - wald) < 0.005
+
+
+def test_two_rates_perfect_rates_keep_a_spread():
+    c = two_rates(10, 10, 0, 10, "higher")
+    assert c.effect == 1.0 and c.margin > 0
+    pa, pb = 11 / 12, 1 / 12
+    assert c.margin == pytest.approx(1.96 * math.sqrt(2 * pa * (1 - pa) / 12))
+    assert c.verdict == "reproduced"
+    assert two_rates(10, 10, 10, 10, "higher").verdict == "inconclusive"
+    assert two_rates(10, 10, 10, 10, "higher").margin > 0
+    assert two_rates(0, 10, 10, 10, "higher").verdict == "contradicted"
+    small = two_rates(1, 1, 0, 1, "higher")  # one trial each: a difference of 1 is not enough
+    assert small.effect == 1.0 and small.verdict == "inconclusive"
+
+
+def test_two_rates_non_integer_successes_and_unequal_trials():
+    c = two_rates(0.7 * 40, 40, 0.5 * 60, 60, "lower")
+    assert c.effect == pytest.approx(0.2) and c.n == 100 and c.verdict in ("contradicted", "inconclusive")
+
+
+def test_rate_against_chance_agrees_with_binomial_test():
+    z = 1.96
+    c = rate(70, 100, 0.5, "higher")
+    p = (70 + z * z / 2) / (100 + z * z)
+    assert c.effect == pytest.approx(0.2) and c.margin == pytest.approx(z * math.sqrt(p * (1 - p) / (100 + z * z)))
+    assert c.low == pytest.approx(p - 0.5 - c.margin)
+    assert c.verdict == "reproduced" and sps.binomtest(70, 100, 0.5).pvalue < 0.05
+    assert rate(55, 100, 0.5, "higher").verdict == "inconclusive" and sps.binomtest(55, 100, 0.5).pvalue > 0.05
+    assert rate(0, 20, 0.5, "higher").verdict == "contradicted" and rate(0, 20, 0.5, "higher").margin > 0
+
+
+def test_bootstrap_is_seeded_and_matches_its_definition():
+    rng = np.random.default_rng(1)
+    x = rng.normal(0.3, 1.0, 40)
+    c1 = bootstrap(np.mean, x, direction="higher", seed=3, n_resamples=500)
+    c2 = bootstrap(np.mean, x, direction="higher", seed=3, n_resamples=500)
+    assert c1 == c2
+    assert bootstrap(np.mean, x, direction="higher", seed=4, n_resamples=500).low != c1.low
+    r = np.random.default_rng(3)
+    means = [x[r.integers(0, 40, 40)].mean() for _ in range(500)]
+    assert (c1.low, c1.high) == pytest.approx(tuple(np.quantile(means, [sps.norm.cdf(-1.96), sps.norm.cdf(1.96)])))
+    assert c1.effect == pytest.approx(x.mean()) and c1.margin == pytest.approx((c1.high - c1.low) / 2)
+
+
+def test_bootstrap_same_indices_for_every_sample():
+    x = np.arange(30.0)
+    c = bootstrap(lambda a, b: float(np.mean(a - b)), x, x - 1.0, direction="higher", n_resamples=50)
+    assert c.low == c.high == 1.0 and c.verdict == "reproduced"
+
+
+def test_bootstrap_coverage_on_a_normal_mean():
+    rng = np.random.default_rng(7)
+    covered = 0
+    trials = 200
+    for t in range(trials):
+        x = rng.normal(2.0, 1.0, 50)
+        c = bootstrap(np.mean, x, direction="higher", seed=t, n_resamples=400)
+        covered += c.low <= 2.0 <= c.high
+    # nominal 95 %; the percentile interval runs a little narrow at n = 50
+    assert 0.88 <= covered / trials <= 0.99
+
+
+def test_bootstrap_one_unit_and_a_statistic_that_is_not_a_mean():
+    assert bootstrap(np.median, [3.0], direction="higher").verdict == "inconclusive"
+    c = bootstrap(np.median, np.arange(1.0, 102.0), direction="lower", n_resamples=200)
+    assert c.effect == 51.0 and c.verdict == "contradicted"
+
+
+def test_verdict_three_ways_and_boundary():
+    assert verdict(0.5, 0.1, "higher") == "reproduced"
+    assert verdict(-0.5, 0.1, "higher") == "contradicted"
+    assert verdict(0.05, 0.1, "higher") == "inconclusive"
+    assert verdict(-0.5, 0.1, "lower") == "reproduced"
+    assert verdict(0.5, 0.1, -1) == "contradicted"
+    assert verdict(0.1, 0.1, 1) == "inconclusive"  # exactly at the margin is not beyond it
+    assert verdict(1e9, math.inf, 1) == "inconclusive"
+
+
+def test_combine():
+    assert combine(["reproduced", "reproduced"]) == "reproduced"
+    assert combine(["reproduced", "inconclusive"]) == "inconclusive"
+    assert combine(["reproduced", "contradicted", "inconclusive"]) == "contradicted"
+    assert combine(["reproduced", "reproduced", "inconclusive"], require="majority") == "reproduced"
+    assert combine(["reproduced", "contradicted", "inconclusive"], require="majority") == "inconclusive"
+    assert combine(["reproduced", "contradicted"], require="majority") == "contradicted"
+    assert combine([paired([1.0, 2.0], [0.0, 0.0], 1)]) == "reproduced"
+    assert decided(True) == "reproduced" and decided(np.bool_(False)) == "contradicted"
+
+
+def test_text_reports_interval_and_detectable_effect():
+    c = paired([0.1, -0.1, 0.2], [0.0, 0.0, 0.0], "higher")
+    assert c.verdict == "inconclusive"
+    assert c.text().startswith("+0.067 [") and "n=3" in c.text() and f"detectable |effect| > {c.margin:.3f}" in c.text()
+    assert "detectable" not in paired([1.0, 2.0, 3.0], 0.0, 1).text()
+    assert isinstance(c, Comparison) and c.as_dict()["verdict"] == "inconclusive"
+
+
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda: paired([1.0, 2.0], [1.0], 1), ValueError, "a and b must have one value per unit each, got lengths 2 and 1"),
+        (lambda: paired([1.0, float("nan")], [1.0, 2.0], 1), ValueError, "a has 1 NaN or infinite"),
+        (lambda: paired([], [], 1), ValueError, "a is empty"),
+        (lambda: paired([1.0], [1.0], 0), ValueError, "direction must be \\+1, -1, 'higher' or 'lower', got 0"),
+        (lambda: paired([1.0], [1.0], "up"), ValueError, "direction must be .* got 'up'"),
+        (lambda: paired([1.0], [1.0], True), ValueError, "direction must be"),
+        (lambda: paired([1.0], [1.0], 1, z=0), ValueError, "z must be a finite positive number"),
+        (lambda: two_rates(3, 0, 1, 10, 1), ValueError, "trials_a must be > 0, got 0"),
+        (lambda: two_rates(3, 10, 11, 10, 1), ValueError, "successes_b must lie in \\[0, trials_b\\]"),
+        (lambda: two_rates(float("nan"), 10, 1, 10, 1), ValueError, "successes_a must be finite"),
+        (lambda: rate(3, 10, 1.5, 1), ValueError, "reference must be a rate in \\[0, 1\\]"),
+        (lambda: rate(3, -1, 0.5, 1), ValueError, "trials must be > 0"),
+        (lambda: bootstrap(np.mean, [1.0, 2.0], [1.0], direction=1), ValueError, "same number of units, got lengths \\[2, 1\\]"),
+        (lambda: bootstrap(np.mean, direction=1), ValueError, "samples: need at least one array"),
+        (lambda: bootstrap(np.mean, [1.0, np.nan], direction=1), ValueError, "samples\\[0\\] has NaN"),
+        (lambda: bootstrap(np.mean, [1.0, 2.0], direction=1, n_resamples=1), ValueError, "n_resamples must be an integer >= 2"),
+        (lambda: verdict(float("nan"), 0.1, 1), ValueError, "effect must be finite"),
+        (lambda: verdict(0.1, -1.0, 1), ValueError, "margin must be a number >= 0"),
+        (lambda: combine([]), ValueError, "verdicts is empty"),
+        (lambda: combine(["yes"]), ValueError, "verdicts must be among"),
+        (lambda: combine(["reproduced"], require="any"), ValueError, "require must be 'all' or 'majority'"),
+        (lambda: decided(1), TypeError, "holds must be a boolean"),
+    ],
+)
+def test_errors_name_the_argument(call, error, message):
+    with pytest.raises(error, match=message):
+        call()
