@@ -5,6 +5,7 @@ import pytest
 
 from semstruct.report.claims import Claim, read_claims, write_claims, write_metrics
 from semstruct.report.readme import render_readme
+from semstruct.stats import paired, two_rates
 
 
 def test_claims_round_trip_and_numpy_values(tmp_path):
@@ -16,7 +17,50 @@ def test_claims_round_trip_and_numpy_values(tmp_path):
     rows = json.loads(path.read_text())
     assert rows[0]["reproduced"] is True and rows[0]["measured"] == 0.5
     assert rows[1]["reproduced"] is None and rows[1]["measured"] == [1, 2]
-    assert [c.id for c in read_claims(path)] == ["a", "b"]
+    back = read_claims(path)
+    assert [c.id for c in back] == ["a", "b"]
+    assert [c.verdict for c in back] == ["reproduced", "inconclusive"] and rows[0]["verdict"] == "reproduced"
+
+
+def test_verdict_and_reproduced_cannot_disagree():
+    with pytest.raises(ValueError, match="claim x: reproduced=True disagrees with verdict 'contradicted'"):
+        Claim("x", "r", "c", 1, 1, True, verdict="contradicted")
+    with pytest.raises(ValueError, match="claim x: reproduced=False disagrees with verdict 'reproduced'"):
+        Claim("x", "r", "c", 1, 1, False, verdict="reproduced")
+    with pytest.raises(ValueError, match="claim x: reproduced=False needs verdict='contradicted' or 'inconclusive'"):
+        Claim("x", "r", "c", 1, 1, False)
+    with pytest.raises(ValueError, match="untested claim .* has verdict 'inconclusive'"):
+        Claim("x", "r", "c", 1, 1, None, verdict="contradicted")
+    with pytest.raises(ValueError, match="verdict must be one of reproduced, contradicted, inconclusive, got 'yes'"):
+        Claim("x", "r", "c", 1, 1, True, verdict="yes")
+    assert Claim("x", "r", "c", 1, 1, False, verdict="inconclusive").verdict == "inconclusive"
+
+
+def test_claim_constructors_derive_verdict_and_measured():
+    up = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], "higher")
+    down = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], "lower")
+    one = paired([1.0], [0.0], "higher")
+    c = Claim.from_comparison("a", "r", "c", 1, up, "note")
+    assert (c.verdict, c.reproduced, c.measured) == ("reproduced", True, up.text())
+    c = Claim.from_comparison("b", "r", "c", 1, {"A": up, "B": down})
+    assert (c.verdict, c.reproduced) == ("contradicted", False) and c.measured == {"A": up.text(), "B": down.text()}
+    c = Claim.from_comparison("c", "r", "c", 1, {"A": up, "B": one}, context={"rooms": 3})
+    assert (c.verdict, c.reproduced) == ("inconclusive", False) and c.measured["rooms"] == 3
+    assert "detectable |effect| > inf" in c.measured["effect"]["B"]
+    assert Claim.from_comparison("d", "r", "c", 1, two_rates(10, 10, 0, 10, "higher")).verdict == "reproduced"
+    c = Claim.from_property("e", "r", "c", 1, 0.5, False, "exact property of a fixed input")
+    assert (c.verdict, c.reproduced) == ("contradicted", False)
+    with pytest.raises(ValueError, match="needs a note"):
+        Claim.from_property("e", "r", "c", 1, 0.5, True, "")
+    c = Claim.untested("f", "r", "c", 1, "no data", "no corrupted pool")
+    assert (c.verdict, c.reproduced) == ("inconclusive", None)
+
+
+def test_read_claims_derives_verdict_of_an_old_ledger(tmp_path):
+    old = [{"id": i, "ref": "r", "claim": "c", "paper": 1, "measured": 1, "reproduced": r, "note": ""} for i, r in (("a", True), ("b", False), ("c", None))]
+    (tmp_path / "claims.json").write_text(json.dumps(old))
+    back = read_claims(tmp_path / "claims.json")
+    assert [(c.reproduced, c.verdict) for c in back] == [(True, "reproduced"), (False, "inconclusive"), (None, "inconclusive")]
 
 
 def test_claim_ids_must_be_unique(tmp_path):
@@ -37,7 +81,8 @@ def _finished_chapter(root, chapter="ch7_wireframes"):
     out = root / "reports" / chapter
     (out / "figures").mkdir(parents=True)
     (out / "figures" / "fig7_6_example.png").write_bytes(b"png")
-    write_claims(out, [Claim("c1", "Fig. 7.6", "claim one", "x", "y", True), Claim("c2", "§7.2.4", "claim | two", 0.9, 0.4, False)])
+    write_claims(out, [Claim("c1", "Fig. 7.6", "claim one", "x", "y", True), Claim("c2", "§7.2.4", "claim | two", 0.9, 0.4, False, verdict="contradicted"),
+                       Claim("c3", "§7.2.5", "claim three", 1, 2, False, verdict="inconclusive")])
     write_metrics(out, {"m": 1})
     (out / "run.json").write_text(json.dumps({"profile": "smoke", "seconds": 12.3, "finished": "2026-01-01T00:00:00+00:00"}))
     return out
@@ -46,9 +91,11 @@ def _finished_chapter(root, chapter="ch7_wireframes"):
 def test_readme_lists_claims_counts_and_links(tmp_path):
     _finished_chapter(tmp_path)
     text = render_readme(tmp_path)
-    assert "Claims reproduced: **1 / 2**" in text
-    assert "| Fig. 7.6 | claim one | x | y | yes |" in text
-    assert "claim \\| two" in text and "**no**" in text
+    assert "Claims reproduced: **1 / 3**" in text
+    assert "verdicts: 1 reproduced · 1 contradicted · 1 inconclusive" in text
+    assert "| ref | claim | paper | measured | verdict | note |" in text
+    assert "| Fig. 7.6 | claim one | x | y | reproduced |" in text
+    assert "claim \\| two" in text and "| **contradicted** |" in text and "| inconclusive |" in text
     assert "[fig7_6_example](ch7_wireframes/figures/fig7_6_example.png)" in text
     assert ".venv/bin/rerun reports/ch7_wireframes/ch7_wireframes.rrd" in text
     assert "Profile `smoke`" in text

@@ -1,18 +1,33 @@
 """The claims ledger: ``reports/<chapter>/claims.json`` and ``metrics.json``.
 
-A claim pairs one sentence of the dissertation with what the shipped code measured.
-``reproduced`` is always computed from the measured numbers by the caller's test (a
-comparison, an ordering), never typed in; ``None`` means the claim could not be tested
-in this run (say why in ``note``).
+A claim pairs one sentence of the dissertation with what the shipped code measured, and a
+**verdict** decided by code from the measured numbers, never typed in:
+
+* ``"reproduced"`` / ``"contradicted"`` / ``"inconclusive"`` for a statistical comparison,
+  by the one rule of :mod:`semstruct.stats` (the effect beyond its margin in the paper's
+  direction, beyond it the other way, or within it): build such claims with
+  :meth:`Claim.from_comparison`;
+* ``"reproduced"`` / ``"contradicted"`` for a claim that is not a statistical comparison
+  (a deterministic property holds or not, a threshold on one exact number):
+  :meth:`Claim.from_property`, whose note says why no margin applies;
+* ``"inconclusive"`` with ``reproduced=None`` for a claim that cannot be tested in this
+  run: :meth:`Claim.untested`, whose note says why.
+
+``reproduced`` is kept for compatibility and always agrees with the verdict: ``True`` iff
+the verdict is ``"reproduced"``, ``False`` for ``"contradicted"`` or ``"inconclusive"``,
+``None`` only for an untested claim.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from semstruct.stats.significance import VERDICTS, Comparison, combine, decided
 
 
 @dataclass(frozen=True)
@@ -24,9 +39,17 @@ class Claim:
         ref: where the dissertation makes the claim (``"Fig. 7.6"``, ``"§7.2.4"``).
         claim: the claim in one sentence.
         paper: the dissertation's value or ordering, as text or number.
-        measured: what this run measured, as text or number.
-        reproduced: the verdict computed from ``measured``; ``None`` if not testable here.
+        measured: what this run measured, as text or number; for a comparison the effect and
+            its interval (:meth:`semstruct.stats.Comparison.text`), and for an inconclusive
+            one the smallest effect the sample could detect.
+        reproduced: ``True`` iff ``verdict == "reproduced"``; ``None`` if not testable here.
         note: how the verdict was decided, and anything a reader must know (stand-ins, caveats).
+        verdict: ``"reproduced"``, ``"contradicted"`` or ``"inconclusive"``. Left out, it is
+            derived from ``reproduced`` where that is unambiguous (``True`` → reproduced,
+            ``None`` → inconclusive); ``reproduced=False`` must say which of the other two.
+
+    Raises:
+        ValueError: an unknown verdict, or a verdict that disagrees with ``reproduced``.
     """
 
     id: str
@@ -36,11 +59,80 @@ class Claim:
     measured: Any
     reproduced: bool | None
     note: str = ""
+    verdict: str | None = None
 
     def __post_init__(self) -> None:
         if self.reproduced is not None and not isinstance(self.reproduced, bool):
             # numpy booleans sneak in from comparisons; the ledger stores plain JSON booleans
+            if not hasattr(self.reproduced, "__bool__") or isinstance(self.reproduced, str):
+                raise ValueError(f"claim {self.id}: reproduced must be true, false or null, got {self.reproduced!r}")
             object.__setattr__(self, "reproduced", bool(self.reproduced))
+        if self.verdict is None:
+            if self.reproduced is False:
+                raise ValueError(
+                    f"claim {self.id}: reproduced=False needs verdict='contradicted' or 'inconclusive' "
+                    "(build it with Claim.from_comparison or Claim.from_property)"
+                )
+            object.__setattr__(self, "verdict", "reproduced" if self.reproduced else "inconclusive")
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"claim {self.id}: verdict must be one of {', '.join(VERDICTS)}, got {self.verdict!r}")
+        if self.reproduced is None:
+            if self.verdict != "inconclusive":
+                raise ValueError(f"claim {self.id}: an untested claim (reproduced=None) has verdict 'inconclusive', got {self.verdict!r}")
+        elif self.reproduced != (self.verdict == "reproduced"):
+            raise ValueError(f"claim {self.id}: reproduced={self.reproduced} disagrees with verdict {self.verdict!r}")
+
+    @classmethod
+    def from_comparison(
+        cls,
+        id: str,
+        ref: str,
+        claim: str,
+        paper: Any,
+        comparison: Comparison | Mapping[str, Comparison | str],
+        note: str = "",
+        context: Mapping[str, Any] | None = None,
+        require: str = "all",
+    ) -> Claim:
+        """A claim decided by :mod:`semstruct.stats`: one comparison, or several combined.
+
+        Args:
+            comparison: a :class:`~semstruct.stats.Comparison`, or a mapping of named parts
+                (comparisons, or verdict strings for parts decided without a margin).
+            context: extra numbers for the reader (means per method, ...), stored beside the
+                effects in ``measured``.
+            require: how parts combine (:func:`semstruct.stats.combine`): ``"all"`` or ``"majority"``.
+
+        ``measured`` is the comparison's text, or ``{part: text}``; with ``context``,
+        ``{"effect": <that>, **context}``.
+        """
+        if isinstance(comparison, Comparison):
+            verdict, effects = comparison.verdict, comparison.text()
+        else:
+            if not comparison:
+                raise ValueError(f"claim {id}: comparison has no parts")
+            verdict = combine(list(comparison.values()), require=require)
+            effects = {k: v.text() if isinstance(v, Comparison) else v for k, v in comparison.items()}
+        measured = effects if context is None else {"effect": effects, **context}
+        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict)
+
+    @classmethod
+    def from_property(cls, id: str, ref: str, claim: str, paper: Any, measured: Any, holds: bool, note: str) -> Claim:
+        """A claim that is not a statistical comparison: reproduced if ``holds``, else contradicted.
+
+        ``note`` must say how ``holds`` was decided and why no margin applies.
+        """
+        if not note:
+            raise ValueError(f"claim {id}: a claim decided without a margin needs a note saying why none applies")
+        verdict = decided(bool(holds))
+        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict)
+
+    @classmethod
+    def untested(cls, id: str, ref: str, claim: str, paper: Any, measured: Any, note: str) -> Claim:
+        """A claim this run cannot test: ``reproduced=None``, verdict inconclusive; ``note`` says why."""
+        if not note:
+            raise ValueError(f"claim {id}: an untested claim needs a note saying why")
+        return cls(id, ref, claim, paper, measured, None, note, "inconclusive")
 
 
 def _plain(value: Any) -> Any:
@@ -68,8 +160,19 @@ def write_claims(output_dir: str | Path, claims: list[Claim]) -> Path:
 
 
 def read_claims(path: str | Path) -> list[Claim]:
-    """Read a ``claims.json`` written by :func:`write_claims`."""
-    return [Claim(**row) for row in json.loads(Path(path).read_text())]
+    """Read a ``claims.json`` written by :func:`write_claims`.
+
+    A ledger written before verdicts existed has no ``verdict``: it is derived from
+    ``reproduced`` (``True`` → reproduced, ``None`` → inconclusive, ``False`` →
+    inconclusive, since an old ``False`` only says the test failed, not that the opposite
+    was shown).
+    """
+    claims = []
+    for row in json.loads(Path(path).read_text()):
+        if row.get("verdict") is None:
+            row = {**row, "verdict": "reproduced" if row.get("reproduced") is True else "inconclusive"}
+        claims.append(Claim(**row))
+    return claims
 
 
 def write_metrics(output_dir: str | Path, metrics: dict[str, Any]) -> Path:
