@@ -2,7 +2,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from semstruct.analysis.alignment import alignment_table, consensus_analysis, implied_ranks, order_breaks
+from semstruct.analysis.alignment import (
+    alignment_table, consensus_analysis, implied_ranks, order_breaks, within_group_correlations,
+)
 from semstruct.analysis.raters import simulate_panel
 
 
@@ -30,6 +32,11 @@ def test_alignment_table_within_group_correlations():
     assert out.loc["same_shifted", ("p", "kendall")] == pytest.approx(1.0)
     assert out.loc["reversed", ("p", "spearman")] == pytest.approx(-1.0)
     assert out.loc["constant", ("p", "spearman")] == 0.0
+    per_group = within_group_correlations(scores["reversed"], consensus, table["building"])
+    assert list(per_group.index) == ["g0", "g1", "g2", "g3"] and per_group.to_numpy() == pytest.approx(-1.0)
+    mixed = within_group_correlations(scores["same"].where(table["building"] != "g1", 0.0), consensus, table["building"], "kendall")
+    assert mixed["g1"] == 0.0 and mixed.drop("g1").to_numpy() == pytest.approx(1.0)
+    assert out.loc["same", ("p", "spearman")] == float(np.mean(list(within_group_correlations(scores["same"], consensus, table["building"]))))
 
 
 def test_consensus_of_a_noise_free_panel_recovers_the_quality_order():

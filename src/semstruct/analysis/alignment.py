@@ -78,17 +78,33 @@ def intended_order_agreement(oriented_scores: pd.DataFrame, table: pd.DataFrame,
     return pd.DataFrame(rows).T
 
 
-def _within_group(values: pd.Series, reference: pd.Series, groups: pd.Series, method: str) -> float:
-    correlations = []
-    for _, members in groups.groupby(groups):
+def within_group_correlations(values: pd.Series, reference: pd.Series, groups: pd.Series, method: str = "spearman") -> pd.Series:
+    """Per group (building), the rank correlation of ``values`` with ``reference`` over the group's items.
+
+    Args:
+        values: (n_items,) one metric's higher-is-better scores.
+        reference: the consensus quality, indexed by item (a superset of ``values``' items is fine).
+        groups: (n_items,) the group (building) of each item of ``values``.
+        method: ``"spearman"`` or ``"kendall"``.
+
+    Returns:
+        One correlation per group, indexed by group; 0 where the metric cannot tell the
+        group's items apart (it has no ranking to agree with).
+    """
+    correlations = {}
+    for name, members in groups.groupby(groups):
         x, y = values[members.index].to_numpy(), reference[members.index].to_numpy()
         if method == "spearman":
             rho = spearman(x, y)
         else:
             rho = np.nan if np.ptp(x) == 0 or np.ptp(y) == 0 else kendalltau(x, y).statistic
         # a metric that cannot tell a building's items apart has no ranking to agree with: 0
-        correlations.append(0.0 if np.isnan(rho) else rho)
-    return float(np.mean(correlations))
+        correlations[name] = 0.0 if np.isnan(rho) else rho
+    return pd.Series(correlations, dtype=float)
+
+
+def _within_group(values: pd.Series, reference: pd.Series, groups: pd.Series, method: str) -> float:
+    return float(np.mean(list(within_group_correlations(values, reference, groups, method))))
 
 
 def alignment_table(oriented_scores: pd.DataFrame, consensus: pd.Series, table: pd.DataFrame) -> pd.DataFrame:
