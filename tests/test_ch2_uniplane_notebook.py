@@ -5,6 +5,8 @@ import json
 import pandas as pd
 import pytest
 import torch
+from ledger import check_ledger
+from scipy.stats import sem
 
 from semstruct.analysis.uniplane_methods import METHODS
 from semstruct.io.planarrecon_gt import read_planarrecon_annotation
@@ -34,14 +36,19 @@ def test_tables_cover_every_row_on_both_sets(out):
 
 
 def test_claims_are_decided_from_the_tables(out):
-    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert {"fscore_vs_planarrecon", "segmentation_vs_planarrecon", "uniplane_best_fscore", "std_helps_both", "std_helps_uniplane_more", "query_tracking_beats_heuristic", "tracking_recall_gain_larger"} <= set(claims)
     summary = pd.read_csv(out / "tables" / "all_metrics.csv", index_col=[0, 1])
     for s in ("A", "B"):
-        measured = claims["fscore_vs_planarrecon"]["measured"][s]
+        measured = claims["fscore_vs_planarrecon"]["measured"][f"set {s}"]
         assert measured["UniPlane"] == pytest.approx(summary.loc[(s, "UniPlane"), "fscore"], abs=1e-3)
-    gain = claims["tracking_recall_gain_larger"]["measured"]
-    assert claims["tracking_recall_gain_larger"]["reproduced"] == (gain["recall_gain"] > 0 and gain["precision_gain"] > 0 and gain["recall_gain"] > gain["precision_gain"])
+    # the tracking verdict, recomputed from the per-room results: paired F1 gain beyond 1.96 standard errors
+    rooms = pd.read_csv(out / "plots" / "per_room_results.csv").pivot_table(index=["set", "room"], columns="method", values="fscore")
+    gain = rooms["UniPlane"] - rooms["UniPlane w/ heuristic tracking"]
+    margin = 1.96 * sem(gain) if len(gain) > 1 else float("inf")
+    expected = "reproduced" if gain.mean() > margin else "contradicted" if gain.mean() < -margin else "inconclusive"
+    assert claims["query_tracking_beats_heuristic"]["verdict"] == expected
+    assert f"{gain.mean():+.3f}" in claims["query_tracking_beats_heuristic"]["measured"]["effect"]
 
 
 def test_figures_models_and_export(out):

@@ -4,6 +4,7 @@ import json
 
 import pandas as pd
 import pytest
+from ledger import check_ledger
 import trimesh
 
 from semstruct.io.nerf_transforms import read_transforms_extra
@@ -53,7 +54,7 @@ def test_tables_cover_every_method(out):
 
 
 def test_claims_metrics_meshes_and_recording(out):
-    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert {"explicit_orientation_beats_text_suffix", "quaternion_sine_best_encoding", "orientation_cuts_janus",
             "decoupled_faster_at_comparable_r_precision", "finetune_on_real_multiview_keeps_quality"} == set(claims)
     speed = pd.read_csv(out / "tables" / "table4_3_speed.csv", index_col=0)

@@ -4,6 +4,7 @@ import json
 
 import pandas as pd
 import pytest
+from ledger import check_ledger
 import trimesh
 
 from semstruct.models.part_segmenter import load_segmenter
@@ -40,10 +41,12 @@ def test_tables_cover_every_method_scene_and_resolution(out):
 
 
 def test_claims_metrics_meshes_models_and_recording(out):
-    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert set(claims) == {"ea3d_beats_dreamfusion_editing", "occupancy_more_consistent_than_raw_masks",
                            "native_resolution_segmentation_suffices", "mask_initialisation_needed"}
     assert all(c["reproduced"] in (True, False) for c in claims.values())
+    if claims["ea3d_beats_dreamfusion_editing"]["measured"]["scenes"] < 2:  # one scene: no spread, so no verdict either way
+        assert claims["ea3d_beats_dreamfusion_editing"]["verdict"] == "inconclusive"
     cost = claims["occupancy_more_consistent_than_raw_masks"]["measured"]["gflops_per_query"]
     assert cost["occupancy network"] < cost["segmenter"]
     metrics = json.loads((out / "metrics.json").read_text())

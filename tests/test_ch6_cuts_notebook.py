@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from ledger import check_ledger
 
 from semstruct.analysis.cut_table import TABLE_6_1
 from semstruct.models.cut_scoring import load_cut_models
@@ -27,18 +28,24 @@ def test_table_6_1_has_all_ten_rows_with_accuracies(out):
 
 
 def test_claims_are_decided_by_the_measured_numbers(out):
-    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert set(claims) == {
         "contrastive_generalizes", "temporal_augmentation_helps", "flow_and_labels_help",
         "separate_beat_3way", "scores_peak_at_boundary", "peaks_agree_with_ground_truth",
     }
-    def beats(c):
-        return c["row"] - c["reference"] > c["margin"] > 0
-
-    sep = claims["separate_beat_3way"]["measured"]
-    assert claims["separate_beat_3way"]["reproduced"] == all(beats(v) for v in sep.values())
-    assert claims["temporal_augmentation_helps"]["reproduced"] == beats(claims["temporal_augmentation_helps"]["measured"])
-    assert claims["flow_and_labels_help"]["reproduced"] == all(beats(v) for v in claims["flow_and_labels_help"]["measured"].values())
+    # separate vs 3-way, recomputed from Table 6.1 and the clip counts: Agresti–Caffo interval of each task's
+    # test-accuracy difference must lie above 0 on both tasks
+    table = pd.read_csv(out / "tables" / "table_6_1.csv", index_col=0)
+    clips = json.loads((out / "metrics.json").read_text())["clips"]
+    parts = []
+    for task in ("start", "end"):
+        n = clips[f"{task}_test"]
+        a, b = (table.loc[TABLE_6_1[i].name, f"{task} test"] for i in (0, 1))
+        pa, pb = (a * n + 1) / (n + 2), (b * n + 1) / (n + 2)
+        half = 1.96 * np.sqrt(pa * (1 - pa) / (n + 2) + pb * (1 - pb) / (n + 2))
+        parts.append("reproduced" if pa - pb - half > 0 else "contradicted" if pa - pb + half < 0 else "inconclusive")
+    expected = "reproduced" if parts == ["reproduced"] * 2 else "contradicted" if "contradicted" in parts else "inconclusive"
+    assert claims["separate_beat_3way"]["verdict"] == expected
     assert "not people" in claims["peaks_agree_with_ground_truth"]["note"]
 
 

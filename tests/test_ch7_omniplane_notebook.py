@@ -4,6 +4,7 @@ import json
 
 import pandas as pd
 import pytest
+from ledger import check_ledger
 
 from semstruct.io.plane_ply import read_plane_mesh_ply
 from semstruct.io.scannet import read_scannet_scene
@@ -18,12 +19,15 @@ def out(smoke_repo):
 
 
 def test_claims_cover_every_setup_and_are_decided_by_code(out):
-    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert set(claims) == {"single_view_iou", "sparse_2_views_pr", "sparse_5_views_pr", "video_chamfer"}
+    # a verdict never goes against the sign of the measured difference of means
     iou = claims["single_view_iou"]["measured"]
-    assert claims["single_view_iou"]["reproduced"] == (iou["OminiPlane"] > iou["sequential RANSAC"])
+    if claims["single_view_iou"]["verdict"] == "reproduced":
+        assert iou["OminiPlane"] > iou["sequential RANSAC"]
     chamfer = claims["video_chamfer"]["measured"]
-    assert claims["video_chamfer"]["reproduced"] == (chamfer["OminiPlane"] < chamfer["sequential RANSAC"])
+    if claims["video_chamfer"]["verdict"] == "reproduced":
+        assert chamfer["OminiPlane"] < chamfer["sequential RANSAC"]
     assert all("unavailable" in c["note"] for c in claims.values())
 
 

@@ -5,6 +5,7 @@ import json
 import nbformat
 import pandas as pd
 import pytest
+from ledger import check_ledger
 
 from semstruct.io.obj_wireframe import read_obj_wireframe
 from semstruct.viz.recording import entity_paths
@@ -30,14 +31,13 @@ def out(smoke_repo):
 def test_claims_ledger_is_complete_and_decided_by_code(out):
     claims = json.loads((out / "claims.json").read_text())
     assert {c["id"] for c in claims} == CLAIMS
-    for c in claims:
-        assert set(c) == {"id", "ref", "claim", "paper", "measured", "reproduced", "note"}
-        assert isinstance(c["reproduced"], bool)
-    by_id = {c["id"]: c for c in claims}
+    by_id = check_ledger(claims)
+    assert all(isinstance(c["reproduced"], bool) for c in claims)
     v1 = by_id["svd_rank1"]["measured"]
-    assert by_id["svd_rank1"]["reproduced"] == (v1 >= 0.85)
+    assert by_id["svd_rank1"]["verdict"] == ("reproduced" if v1 >= 0.85 else "contradicted")
     iou = by_id["iou_beats_wed_on_corrupted"]["measured"]
-    assert by_id["iou_beats_wed_on_corrupted"]["reproduced"] == (iou["edge_iou"] > iou["wed"])
+    if by_id["iou_beats_wed_on_corrupted"]["verdict"] == "reproduced":
+        assert iou["edge_iou"] > iou["wed"]
     assert "simulated" in by_id["svd_rank1"]["note"]
 
 
@@ -100,6 +100,7 @@ def test_real_data_path_reads_rankings_csv_and_wireframes_dir(smoke_repo, tmp_pa
     claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
     assert "real rankings from" in claims["bt_svd_agree"]["note"]
     assert claims["iou_beats_wed_on_corrupted"]["reproduced"] is None
+    assert claims["iou_beats_wed_on_corrupted"]["verdict"] == "inconclusive"
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["alignment_real"]) == set(METRICS)
     # the same rankings give the same consensus as the simulated run they came from
