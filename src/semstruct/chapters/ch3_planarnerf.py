@@ -139,12 +139,15 @@ class AblationSweep:
     """§3.4.4's ablations: mean metrics over a fixed set of rooms, each distinct setting run once.
 
     ``threshold`` is the Prec/Recall distance (m) and ``mesh_resolution`` the marching-cubes
-    samples of :func:`~semstruct.methods.planarnerf.runs.run_and_score`.
+    samples of :func:`~semstruct.methods.planarnerf.runs.run_and_score`. The per-room rows of
+    every swept value stay in ``per_room[(parameter, value)]`` (one row per room), for the
+    claims' paired comparisons.
     """
 
     def __init__(self, rooms: Sequence[Any], threshold: float, mesh_resolution: int) -> None:
         self.rooms, self.threshold, self.mesh_resolution = list(rooms), threshold, mesh_resolution
-        self.cache: dict[str, dict[str, float]] = {}
+        self.scores: dict[str, pd.DataFrame] = {}
+        self.per_room: dict[tuple[str, Any], pd.DataFrame] = {}
 
     def __call__(self, parameter: str, values: Iterable[Any], make: Callable[[Any], OnlineSettings]) -> pd.DataFrame:
         """One row per value: ``{parameter: value, **mean metrics}``; ``make(value)`` gives the settings."""
@@ -157,11 +160,11 @@ class AblationSweep:
         for value in values:
             settings = make(value)
             key = repr(settings)
-            if key not in self.cache:
-                scores = [
+            if key not in self.scores:
+                self.scores[key] = pd.DataFrame([
                     run_and_score(fragment_views(r), settings, room=r, threshold=self.threshold, mesh_resolution=self.mesh_resolution).row()
                     for r in self.rooms
-                ]
-                self.cache[key] = pd.DataFrame(scores).mean().to_dict()
-            out_rows.append({parameter: value, **self.cache[key]})
+                ])
+            self.per_room[(parameter, value)] = self.scores[key]
+            out_rows.append({parameter: value, **self.scores[key].mean().to_dict()})
         return pd.DataFrame(out_rows)

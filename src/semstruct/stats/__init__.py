@@ -1,1 +1,24 @@
-"""Statistics shared by the chapters: rank statistics and preference models."""
+"""Statistics shared by the chapters: the claims ledger's one significance rule (:mod:`.significance`),
+rank statistics (:mod:`.rank_stats`) and preference models (:mod:`.preferences`).
+
+An effect (paired differences over units, a difference of two rates, a rate against a
+reference, or a bootstrapped statistic) is estimated with a margin of ``z`` standard errors,
+and a claim's verdict is ``reproduced`` (beyond the margin in the dissertation's direction),
+``contradicted`` (beyond it the other way) or ``inconclusive`` (within it; the margin is
+then the smallest effect the sample could detect).
+"""
+
+from semstruct.stats.significance import (
+    VERDICTS,
+    Comparison,
+    Verdict,
+    bootstrap,
+    combine,
+    decided,
+    paired,
+    rate,
+    two_rates,
+    verdict,
+)
+
+__all__ = ["VERDICTS", "Comparison", "Verdict", "bootstrap", "combine", "decided", "paired", "rate", "two_rates", "verdict"]
