@@ -21,8 +21,6 @@ GOOGLE_HEADER = re.compile(r"^[ \t]*(Args|Arguments|Returns|Raises|Attributes|Yi
 #: edited elsewhere at the moment and follow once converted; delete a line when its module
 #: is (``test_skip_list_is_current`` fails on a line whose module no longer needs it).
 NOT_YET_CONVERTED = {
-    "config.py",
-    "report/claims.py",
     "methods/cuts/agreement.py",
     "methods/cuts/clip_sampling.py",
     "methods/cuts/dataset.py",

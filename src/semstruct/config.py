@@ -50,9 +50,11 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def load_params_file(path: str | Path) -> dict[str, Any]:
     """Read ``params.yaml`` into a dict.
 
-    Raises:
-        ParamsError: naming the file, when it is missing, not UTF-8 (with the byte
-            position), not YAML, repeats a key (with both lines) or is not a mapping.
+    Raises
+    ------
+    ParamsError
+        naming the file, when it is missing, not UTF-8 (with the byte
+        position), not YAML, repeats a key (with both lines) or is not a mapping.
     """
     path = Path(path)
     if not path.is_file():
@@ -165,8 +167,10 @@ def validate_params(raw: dict[str, Any], root: str | Path = ".") -> str:
     ``root`` is the repository root the notebooks run in: relative path parameters must
     exist below it.
 
-    Raises:
-        ParamsError: naming the first bad key path, its value and what is allowed.
+    Raises
+    ------
+    ParamsError
+        naming the first bad key path, its value and what is allowed.
     """
     _check_top_level(raw)
     profile = _check_profile(raw)
@@ -186,13 +190,20 @@ def chapter_params(
 ) -> tuple[str, dict[str, Any]]:
     """The validated parameters of one chapter under a profile.
 
-    Args:
-        raw: the parsed ``params.yaml``.
-        chapter: a key of :data:`semstruct.chapters.CHAPTERS`.
-        profile: overrides ``raw['profile']`` when given.
-        root: the repository root the notebook runs in; relative paths are checked there.
+    Parameters
+    ----------
+    raw : dict[str, Any]
+        the parsed ``params.yaml``.
+    chapter : str
+        a key of :data:`semstruct.chapters.CHAPTERS`.
+    profile : str, optional
+        overrides ``raw['profile']`` when given.
+    root : str or Path, optional
+        the repository root the notebook runs in; relative paths are checked there.
 
-    Returns:
+    Returns
+    -------
+    tuple[str, dict[str, Any]]
         ``(profile, params)`` with ``params`` a plain dict of the validated, merged values.
     """
     if chapter not in CHAPTERS:

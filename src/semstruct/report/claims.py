@@ -34,22 +34,33 @@ from semstruct.stats.significance import VERDICTS, Comparison, combine, decided
 class Claim:
     """One row of the ledger.
 
-    Attributes:
-        id: short stable identifier, unique within the chapter (``"fig7_6_order"``).
-        ref: where the dissertation makes the claim (``"Fig. 7.6"``, ``"§7.2.4"``).
-        claim: the claim in one sentence.
-        paper: the dissertation's value or ordering, as text or number.
-        measured: what this run measured, as text or number; for a comparison the effect and
-            its interval (:meth:`semstruct.stats.Comparison.text`), and for an inconclusive
-            one the smallest effect the sample could detect.
-        reproduced: ``True`` iff ``verdict == "reproduced"``; ``None`` if not testable here.
-        note: how the verdict was decided, and anything a reader must know (stand-ins, caveats).
-        verdict: ``"reproduced"``, ``"contradicted"`` or ``"inconclusive"``. Left out, it is
-            derived from ``reproduced`` where that is unambiguous (``True`` → reproduced,
-            ``None`` → inconclusive); ``reproduced=False`` must say which of the other two.
+    Attributes
+    ----------
+    id : str
+        short stable identifier, unique within the chapter (``"fig7_6_order"``).
+    ref : str
+        where the dissertation makes the claim (``"Fig. 7.6"``, ``"§7.2.4"``).
+    claim : str
+        the claim in one sentence.
+    paper : Any
+        the dissertation's value or ordering, as text or number.
+    measured : Any
+        what this run measured, as text or number; for a comparison the effect and
+        its interval (:meth:`semstruct.stats.Comparison.text`), and for an inconclusive
+        one the smallest effect the sample could detect.
+    reproduced : bool or None
+        ``True`` iff ``verdict == "reproduced"``; ``None`` if not testable here.
+    note : str
+        how the verdict was decided, and anything a reader must know (stand-ins, caveats).
+    verdict : str or None
+        ``"reproduced"``, ``"contradicted"`` or ``"inconclusive"``. Left out, it is
+        derived from ``reproduced`` where that is unambiguous (``True`` → reproduced,
+        ``None`` → inconclusive); ``reproduced=False`` must say which of the other two.
 
-    Raises:
-        ValueError: an unknown verdict, or a verdict that disagrees with ``reproduced``.
+    Raises
+    ------
+    ValueError
+        an unknown verdict, or a verdict that disagrees with ``reproduced``.
     """
 
     id: str
@@ -96,15 +107,19 @@ class Claim:
     ) -> Claim:
         """A claim decided by :mod:`semstruct.stats`: one comparison, or several combined.
 
-        Args:
-            comparison: a :class:`~semstruct.stats.Comparison`, or a mapping of named parts
-                (comparisons, or verdict strings for parts decided without a margin).
-            context: extra numbers for the reader (means per method, ...), stored beside the
-                effects in ``measured``.
-            require: how parts combine (:func:`semstruct.stats.combine`): ``"all"`` or ``"majority"``.
-
         ``measured`` is the comparison's text, or ``{part: text}``; with ``context``,
         ``{"effect": <that>, **context}``.
+
+        Parameters
+        ----------
+        comparison : Comparison or Mapping[str, Comparison or str]
+            a :class:`~semstruct.stats.Comparison`, or a mapping of named parts
+            (comparisons, or verdict strings for parts decided without a margin).
+        context : Mapping[str, Any], optional
+            extra numbers for the reader (means per method, ...), stored beside the
+            effects in ``measured``.
+        require : str, optional
+            how parts combine (:func:`semstruct.stats.combine`): ``"all"`` or ``"majority"``.
         """
         if isinstance(comparison, Comparison):
             verdict, effects = comparison.verdict, comparison.text()
@@ -178,8 +193,10 @@ def read_claims(path: str | Path) -> list[Claim]:
 def write_metrics(output_dir: str | Path, metrics: dict[str, Any]) -> Path:
     """Write ``metrics.json``: a flat or shallow mapping whose leaves are finite numbers.
 
-    Raises:
-        ValueError: a leaf is not a number, or is NaN/inf (DVC cannot compare those).
+    Raises
+    ------
+    ValueError
+        a leaf is not a number, or is NaN/inf (DVC cannot compare those).
     """
 
     def check(prefix: str, value: Any) -> Any:
