@@ -1,12 +1,36 @@
-"""§7.1 OminiPlane: the parameter schema of ``notebooks/ch7_omniplane.ipynb``."""
+"""§7.1 OminiPlane: the parameter schema of ``notebooks/ch7_omniplane.ipynb``, the builders of its settings and its evaluation loop."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import Field
 
 from semstruct.chapters.schema import ChapterParams
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
+
+    from semstruct.methods.ominiplane.evaluation import PlaneEvalSettings
+    from semstruct.methods.ominiplane.model import RansacSettings, TrainSettings
+
+__all__ = [
+    "Ch7OminiplaneParams",
+    "ablation_row",
+    "baseline_predictor",
+    "evaluate",
+    "observe",
+    "ominiplane_predictor",
+    "plane_eval_settings",
+    "ransac_settings",
+    "setups",
+    "train_settings",
+]
+
+#: ``(cloud, rng) -> (planes (K, 4), labels (N,))``.
+Predictor = Callable[[Any, "np.random.Generator"], tuple[Any, Any]]
 
 
 class Ch7OminiplaneParams(ChapterParams):
@@ -39,3 +63,105 @@ class Ch7OminiplaneParams(ChapterParams):
     ablation_queries: list[Annotated[int, Field(ge=1)]] = Field(default_factory=lambda: [8, 48])
     ablation_prior_strength: list[Annotated[float, Field(ge=0.0)]] = Field(default_factory=lambda: [0.0, 2.0])
     ablation_no_normals: bool = True
+
+
+# Builders: the one place where a §7.1 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def ransac_settings(params: Ch7OminiplaneParams) -> RansacSettings:
+    """Detection-guided RANSAC (Eqs. 7.4–7.6): ε ``ransac_threshold``, ``ransac_iterations``,
+    ``class_thresh``, ``mask_thresh`` and ``min_plane_points``; the duplicate rule keeps the library's."""
+    from semstruct.methods.ominiplane.model import RansacSettings
+
+    return RansacSettings(
+        threshold=params.ransac_threshold,
+        max_iterations=params.ransac_iterations,
+        class_thresh=params.class_thresh,
+        mask_thresh=params.mask_thresh,
+        min_points=params.min_plane_points,
+    )
+
+
+def plane_eval_settings(params: Ch7OminiplaneParams) -> PlaneEvalSettings:
+    """The plane-level TP (``iou_thresh``, ``normal_deg``, ``offset_thresh``) and the F-score's ``geometry_threshold``."""
+    from semstruct.methods.ominiplane.evaluation import PlaneEvalSettings
+
+    return PlaneEvalSettings(
+        iou_thresh=params.iou_thresh,
+        normal_deg=params.normal_deg,
+        offset=params.offset_thresh,
+        geometry_threshold=params.geometry_threshold,
+    )
+
+
+def train_settings(params: Ch7OminiplaneParams, *, use_normals: bool = True) -> TrainSettings:
+    """Training of the detection queries: ``epochs``, ``lr``, ``n_queries``, ``query_width``, planes of at least
+    ``min_plane_points``; ``use_normals=False`` is the "without normals" ablation."""
+    from semstruct.methods.ominiplane.model import TrainSettings
+
+    return TrainSettings(
+        epochs=params.epochs,
+        lr=params.lr,
+        min_points=params.min_plane_points,
+        n_queries=params.n_queries,
+        width=params.query_width,
+        use_normals=use_normals,
+    )
+
+
+def setups(params: Ch7OminiplaneParams) -> list[tuple[str, str, int]]:
+    """§7.1.2's setups as ``(name, kind, n_views)``: single view, each of ``sparse_views``, monocular video."""
+    return [("single view", "single", 1)] + [(f"sparse view ({k})", "sparse", k) for k in params.sparse_views] + [("monocular video", "video", 0)]
+
+
+def observe(params: Ch7OminiplaneParams, views_list: Sequence[Any], rng: np.random.Generator, strength: float | None = None) -> list[dict]:
+    """Every room in every setup through the prior (depth errors ×``strength``, default ``prior_strength``):
+    :func:`~semstruct.data.synth.plane_views.observe_setups` with ``pixel_stride``, ``max_points``, ``video_keyframes``."""
+    from semstruct.data.synth.geometric_prior import DepthErrorModel
+    from semstruct.data.synth.plane_views import observe_setups
+
+    return observe_setups(
+        list(views_list), setups(params), DepthErrorModel(strength=params.prior_strength if strength is None else strength), rng,
+        stride=params.pixel_stride, max_points=params.max_points, video_keyframes=params.video_keyframes,
+    )
+
+
+def ominiplane_predictor(params: Ch7OminiplaneParams, net: Any, n_semantic: int, *, use_normals: bool = True) -> Predictor:
+    """``(cloud, rng) -> (planes, labels)`` of a trained query network with the chapter's RANSAC (:func:`ransac_settings`)."""
+    from semstruct.methods.ominiplane.model import ominiplane_predict
+
+    settings = ransac_settings(params)
+    return lambda cloud, item_rng: ominiplane_predict(net, cloud, n_semantic, item_rng, settings, use_normals=use_normals)
+
+
+def baseline_predictor(params: Ch7OminiplaneParams) -> Predictor:
+    """Sequential RANSAC on the same cloud ("without detection queries") with the chapter's ε, iterations and smallest plane."""
+    from semstruct.geometry.ransac import sequential_ransac
+
+    def predict(cloud: Any, item_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        return sequential_ransac(
+            cloud.points, item_rng, threshold=params.ransac_threshold, min_inliers=params.min_plane_points, max_iterations=params.ransac_iterations
+        )
+
+    return predict
+
+
+def evaluate(params: Ch7OminiplaneParams, items: Sequence[dict], gt_planes: Sequence[np.ndarray], predict: Predictor, method: str) -> pd.DataFrame:
+    """Table 7.1's rows of one method: every item scored (:func:`plane_eval_settings`, item ``i`` seeded ``(seed, i)``);
+    each item keeps its prediction under ``item["pred"][method]``."""
+    from semstruct.methods.ominiplane.evaluation import evaluate_items
+
+    table, predictions = evaluate_items(items, gt_planes, predict, params.seed, plane_eval_settings(params))
+    for it, prediction in zip(items, predictions):
+        it.setdefault("pred", {})[method] = prediction
+    return table.assign(method=method)
+
+
+def ablation_row(params: Ch7OminiplaneParams, name: str, items: Sequence[dict], gt_planes: Sequence[np.ndarray], predict: Predictor) -> dict[str, Any]:
+    """One row of the ablation table: ``{"variant": name, **metrics averaged over every item}``."""
+    from semstruct.methods.ominiplane.evaluation import evaluate_items
+
+    table, _ = evaluate_items(items, gt_planes, predict, params.seed, plane_eval_settings(params))
+    return {"variant": name, **table.drop(columns=["setup", "scene", "planes"]).mean().to_dict()}

@@ -53,7 +53,7 @@ def test_detection_guided_ransac_with_perfect_masks_recovers_every_plane():
     mask = np.zeros((len(cloud), n_q))
     mask[np.arange(len(cloud)), cloud.plane_ids - 1] = 0.95
     plane_prob = np.array([0.9] * 6 + [0.1] * 2)
-    planes, labels = detection_guided_ransac(cloud.points, mask, plane_prob, rng, RansacSettings(threshold=0.03))
+    planes, labels = detection_guided_ransac(cloud.points, mask, plane_prob, rng, RansacSettings(threshold=0.03, max_iterations=200, class_thresh=0.5, mask_thresh=0.5, min_points=30))
     assert len(planes) == 6
     seg = plane_segmentation_metrics(cloud.plane_ids, labels)
     assert seg["ri"] > 0.99 and seg["voi"] < 0.1
@@ -91,7 +91,7 @@ def test_point_features_without_normals_drop_them():
 def test_training_lowers_the_loss_and_predicts_masks():
     rng = np.random.default_rng(4)
     clouds = [box_cloud(rng, 60, size=rng.uniform(2, 5, 3)) for _ in range(6)]
-    settings = TrainSettings(epochs=25, lr=3e-3, min_points=10, n_queries=8, width=32)
+    settings = TrainSettings(epochs=25, lr=3e-3, min_points=10, n_queries=8, width=32, use_normals=True)
     net, losses = train_query_net(clouds, 3, settings, seed=0, progress=False)
     assert losses[-12:].mean() < 0.7 * losses[:12].mean()
     mask_prob, plane_prob = predict_masks(net, clouds[0], 3)

@@ -1,11 +1,15 @@
 import numpy as np
 import pytest
 
+from semstruct.chapters.ch7_omniplane import Ch7OminiplaneParams, plane_eval_settings
 from semstruct.data.synth.geometric_prior import DepthErrorModel
 from semstruct.data.synth.plane_views import render_room_views, setup_cloud, setup_frames
 from semstruct.data.synth.rooms import random_room
 from semstruct.methods.ominiplane.evaluation import evaluate_planes, project_to_planes
 from semstruct.viz.plane_recording import plane_palette, plane_polygons
+
+#: The chapter's thresholds (IoU 0.5, 10°, 0.1 m, F-score at 0.05 m), which these tests were sized with.
+EVAL = plane_eval_settings(Ch7OminiplaneParams())
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +38,7 @@ def test_perfect_depth_cloud_lies_on_its_gt_planes_and_scores_perfectly(views):
     planar = truth.plane_ids > 0
     plane = views.scene.planes[truth.plane_ids[planar] - 1]
     assert np.abs(np.sum(truth.points[planar] * plane[:, :3], axis=1) - plane[:, 3]).max() < 1e-4
-    scores = evaluate_planes(truth, views.scene.planes, truth.plane_ids, views.scene.planes, truth)
+    scores = evaluate_planes(truth, views.scene.planes, truth.plane_ids, views.scene.planes, truth, EVAL)
     assert scores["voi"] == pytest.approx(0.0, abs=1e-9) and scores["ri"] == pytest.approx(1.0)
     assert scores["precision"] == 1.0 and scores["recall"] == 1.0 and scores["mask_iou"] == pytest.approx(1.0)
     assert scores["chamfer"] == pytest.approx(0.0, abs=1e-6) and scores["fscore"] == 1.0
@@ -84,9 +88,9 @@ def test_observe_setups_and_evaluate_items_with_a_perfect_predictor(views):
         seen.append(rng.integers(1 << 30))
         return views.scene.planes, cloud.plane_ids
 
-    table, predictions = evaluate_items(items, [views.scene.planes], perfect, seed=7)
+    table, predictions = evaluate_items(items, [views.scene.planes], perfect, seed=7, settings=EVAL)
     assert list(table["setup"]) == ["single view", "sparse view (2)"] and len(predictions) == 2
     assert np.allclose(table["ri"], 1.0) and np.allclose(table["voi"], 0.0, atol=1e-9)
     # item i always gets the generator seeded (seed, i)
-    evaluate_items(items, [views.scene.planes], perfect, seed=7)
+    evaluate_items(items, [views.scene.planes], perfect, seed=7, settings=EVAL)
     assert seen[:2] == seen[2:] and seen[0] != seen[1]

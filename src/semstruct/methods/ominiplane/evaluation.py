@@ -20,14 +20,17 @@ from semstruct.metrics.segmentation import plane_segmentation_metrics
 from semstruct.types.point_cloud import PointCloud
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlaneEvalSettings:
-    """Thresholds of the plane-level true positive and of the geometry F-score."""
+    """Thresholds of the plane-level true positive and of the geometry F-score.
 
-    iou_thresh: float = 0.5
-    normal_deg: float = 10.0
-    offset: float = 0.1
-    geometry_threshold: float = 0.05
+    §7.1's values come from :func:`semstruct.chapters.ch7_omniplane.plane_eval_settings`.
+    """
+
+    iou_thresh: float
+    normal_deg: float
+    offset: float
+    geometry_threshold: float
 
 
 def project_to_planes(points: np.ndarray, labels: np.ndarray, planes: np.ndarray) -> np.ndarray:
@@ -43,7 +46,7 @@ def evaluate_planes(
     pred_labels: np.ndarray,
     gt_planes: np.ndarray,
     true_cloud: PointCloud,
-    settings: PlaneEvalSettings = PlaneEvalSettings(),
+    settings: PlaneEvalSettings,
 ) -> dict[str, float]:
     """Every plane metric of one prediction.
 
@@ -95,7 +98,7 @@ def evaluate_items(
     gt_planes: Sequence[np.ndarray],
     predict: Callable[[PointCloud, np.random.Generator], Prediction],
     seed: int,
-    settings: PlaneEvalSettings = PlaneEvalSettings(),
+    settings: PlaneEvalSettings,
 ) -> tuple[pd.DataFrame, list[Prediction]]:
     """Predict and score every observed cloud.
 

@@ -124,16 +124,19 @@ def matching_loss(
     return loss_class + loss_mask
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TrainSettings:
-    """Optimisation of the query network: epochs over the training clouds, Adam learning rate."""
+    """Optimisation of the query network: epochs over the training clouds, Adam learning rate.
 
-    epochs: int = 20
-    lr: float = 3e-3
-    min_points: int = 30
-    n_queries: int = 16
-    width: int = 64
-    use_normals: bool = True
+    §7.1's values come from :func:`semstruct.chapters.ch7_omniplane.train_settings`.
+    """
+
+    epochs: int
+    lr: float
+    min_points: int
+    n_queries: int
+    width: int
+    use_normals: bool
 
 
 def train_query_net(
@@ -166,15 +169,19 @@ def predict_masks(net: PlaneQueryNet, cloud: PointCloud, n_semantic: int, *, use
     return mask_logits.sigmoid().numpy(), class_logits.softmax(dim=1)[:, 1].numpy()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RansacSettings:
-    """Detection-guided RANSAC: inlier threshold ε of Eq. (7.5) and acceptance rules."""
+    """Detection-guided RANSAC: inlier threshold ε of Eq. (7.5) and acceptance rules.
 
-    threshold: float = 0.03
-    max_iterations: int = 200
-    class_thresh: float = 0.5
-    mask_thresh: float = 0.5
-    min_points: int = 30
+    §7.1's values come from :func:`semstruct.chapters.ch7_omniplane.ransac_settings`; only
+    ``max_overlap`` (no chapter parameter) has a default.
+    """
+
+    threshold: float
+    max_iterations: int
+    class_thresh: float
+    mask_thresh: float
+    min_points: int
     max_overlap: float = 0.5
 
 
