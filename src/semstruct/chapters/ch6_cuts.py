@@ -1,12 +1,20 @@
-"""Chapter 6 cuts: the parameter schema of ``notebooks/ch6_cuts.ipynb``."""
+"""Chapter 6 cuts: the parameter schema of ``notebooks/ch6_cuts.ipynb``, the builders of its settings and its clip sets."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
 from semstruct.chapters.schema import ChapterParams, Probability
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from semstruct.methods.cuts.table import ClipSets, CutTrainSettings
+
+__all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings"]
 
 
 class Ch6CutsParams(ChapterParams):
@@ -67,3 +75,57 @@ class Ch6CutsParams(ChapterParams):
         if self.valley >= self.peak:
             raise ValueError(f"valley ({self.valley}) must be below peak ({self.peak})")
         return self
+
+
+# Builders: the one place where a Chapter 6 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
+    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, SGD (``lr``, ``momentum``,
+    ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
+    ``projection_dim``, Fig. 6.3's ``curriculum`` and the ``seed``."""
+    from semstruct.methods.cuts.table import CutTrainSettings
+
+    return CutTrainSettings(
+        width=params.width,
+        epochs=params.epochs,
+        lr=params.lr,
+        momentum=params.momentum,
+        batch_size=params.batch_size,
+        patience=params.patience,
+        temperature=params.temperature,
+        projection_dim=params.projection_dim,
+        curriculum=tuple(params.curriculum),
+        seed=params.seed,
+    )
+
+
+def clips(params: Ch6CutsParams, videos: Mapping[str, Any], names: Sequence[str], task: str, rng: np.random.Generator, **kw: Any) -> list[dict]:
+    """Every clip of the videos ``names`` (keys of ``videos``) for ``task``, ``negatives_per_cut`` negatives per cut;
+    ``kw`` goes to :func:`~semstruct.methods.cuts.dataset.task_clips`. Draws from ``rng`` video by video."""
+    from semstruct.methods.cuts.dataset import task_clips
+
+    return [c for n in names for c in task_clips(videos[n], task, rng, negatives_per_cut=params.negatives_per_cut, **kw)]
+
+
+def clip_sets(
+    params: Ch6CutsParams, videos: Mapping[str, Any], fit: Sequence[str], val: Sequence[str], test: Sequence[str], rng: np.random.Generator
+) -> ClipSets:
+    """§6.4.1's clips per task: soft-labelled fit clips (``soft_per_cut``), validation, train-evaluation and test
+    clips, negatives ``negative_distance_s`` from cuts, and Fig. 6.3's negative pools per difficulty."""
+    from semstruct.methods.cuts.table import TASKS, ClipSets
+    from semstruct.methods.cuts.training import MIN_DISTANCE_S
+
+    far = params.negative_distance_s
+    sets = ClipSets(fit={}, val={}, train_eval={}, test={}, negatives={})
+    for task in TASKS:
+        sets.fit[task] = clips(params, videos, fit, task, rng, min_distance_s=far, soft_per_cut=params.soft_per_cut, keep_source=True)
+        sets.val[task] = clips(params, videos, val, task, rng, min_distance_s=far, keep_source=True)
+        sets.train_eval[task] = clips(params, videos, fit, task, rng, min_distance_s=far)
+        sets.test[task] = clips(params, videos, test, task, rng, min_distance_s=far)
+        sets.negatives[task] = {
+            d: clips(params, videos, fit, task, rng, min_distance_s=s, keep_source=True, only_negatives=True) for d, s in MIN_DISTANCE_S.items()
+        }
+    return sets

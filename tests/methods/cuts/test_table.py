@@ -8,6 +8,14 @@ from semstruct.methods.cuts.training import MIN_DISTANCE_S
 
 pytestmark = pytest.mark.trains
 
+#: The settings these tests were sized with: an eighth-width R3D-18 for one epoch, otherwise §6.4.3's optimiser.
+SIZED = {"width": 0.125, "epochs": 1, "lr": 0.01, "momentum": 0.9, "batch_size": 16, "patience": 3, "temperature": 0.07,
+         "projection_dim": 64, "curriculum": (1, 2, 4), "seed": 0}
+
+
+def settings(**overrides) -> CutTrainSettings:
+    return CutTrainSettings(**{**SIZED, **overrides})
+
 
 def test_table_has_the_ten_rows_of_the_dissertation():
     assert len(TABLE_6_1) == 10
@@ -38,7 +46,7 @@ def sets():
 
 @pytest.mark.parametrize("spec", [TABLE_6_1[0], TABLE_6_1[1], TABLE_6_1[2]], ids=lambda s: s.loss)
 def test_train_row_reports_accuracies_on_a_grid_of_1_over_n(spec, sets):
-    r = train_row(spec, sets, CutTrainSettings(width=0.125, epochs=1, batch_size=4, projection_dim=8), progress=False)
+    r = train_row(spec, sets, settings(batch_size=4, projection_dim=8), progress=False)
     assert set(r.accuracy) == {(t, s) for t in ("start", "end") for s in ("train", "test")}
     for (task, split), acc in r.accuracy.items():
         n = len(sets.test[task] if split == "test" else sets.train_eval[task])
@@ -50,7 +58,7 @@ def test_train_row_reports_accuracies_on_a_grid_of_1_over_n(spec, sets):
 
 def test_bad_specs_are_rejected(sets):
     with pytest.raises(ValueError, match="loss"):
-        train_row(RowSpec("x", ("rgb",), "mse"), sets, CutTrainSettings(width=0.125, epochs=1), progress=False)
+        train_row(RowSpec("x", ("rgb",), "mse"), sets, settings(), progress=False)
     no_pools = ClipSets(fit=sets.fit, val=sets.val, train_eval=sets.train_eval, test=sets.test)
     with pytest.raises(ValueError, match="curriculum negatives"):
-        train_row(TABLE_6_1[2], no_pools, CutTrainSettings(width=0.125, epochs=1), progress=False)
+        train_row(TABLE_6_1[2], no_pools, settings(), progress=False)

@@ -56,20 +56,23 @@ TABLE_6_1 = (
 """Table 6.1 in the dissertation's order; the last row is the proposed model."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CutTrainSettings:
-    """Optimisation settings shared by every row (§6.4.3)."""
+    """Optimisation settings shared by every row (§6.4.3).
 
-    width: float = 0.25
-    epochs: int = 8
-    lr: float = 0.01
-    momentum: float = 0.9
-    batch_size: int = 16
-    patience: int = 3
-    temperature: float = 0.07
-    projection_dim: int = 64
-    curriculum: tuple[int, ...] = (1, 2, 4)
-    seed: int = 0
+    Chapter 6's come from :func:`semstruct.chapters.ch6_cuts.cut_train_settings`.
+    """
+
+    width: float
+    epochs: int
+    lr: float
+    momentum: float
+    batch_size: int
+    patience: int
+    temperature: float
+    projection_dim: int
+    curriculum: tuple[int, ...]
+    seed: int
 
 
 @dataclass
