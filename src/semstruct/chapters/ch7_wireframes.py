@@ -1,12 +1,17 @@
-"""§7.2 wireframe metrics: the parameter schema of ``notebooks/ch7_wireframes.ipynb``."""
+"""§7.2 wireframe metrics: the parameter schema of ``notebooks/ch7_wireframes.ipynb`` and the builders of its settings."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
 from semstruct.chapters.schema import ChapterParams, ExistingDir, ExistingFile, Probability
+
+if TYPE_CHECKING:
+    from semstruct.methods.wireframes.properties import PropertySettings
+
+__all__ = ["CORRUPTION_NAMES", "Ch7WireframesParams", "property_settings"]
 
 
 CORRUPTION_NAMES = (
@@ -60,3 +65,16 @@ class Ch7WireframesParams(ChapterParams):
         if self.wireframes_dir is not None and self.rankings_csv is None:
             raise ValueError("wireframes_dir is set without rankings_csv: real wireframes need their real rankings")
         return self
+
+
+# Builders: the one place where a §7.2 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def property_settings(params: Ch7WireframesParams) -> PropertySettings:
+    """The smoothness path of §7.2.2's property tests: ``smoothness_steps`` increments of ``smoothness_step`` metres;
+    the monotonicity steps keep the library's."""
+    from semstruct.methods.wireframes.properties import PropertySettings
+
+    return PropertySettings(smoothness_steps=params.smoothness_steps, smoothness_step=params.smoothness_step)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from semstruct.methods.wireframes.properties import PROPERTIES, check_properties, dissimilarity, pass_rates
+from semstruct.methods.wireframes.properties import PROPERTIES, PropertySettings, check_properties, dissimilarity, pass_rates
 from semstruct.metrics.wireframe import MetricSpec, standard_metrics
 
 
@@ -16,6 +16,8 @@ def _directed_mean(p, g):
     """Mean distance from predicted to GT vertices: asymmetric, blind to extra GT parts."""
     return float(cdist(p.vertices, g.vertices).min(axis=1).mean())
 
+#: The smoothness path these tests were sized with: 10 increments of 5 cm.
+SIZED = PropertySettings(smoothness_steps=10, smoothness_step=0.05)
 
 FAKES = {
     "vertex_hausdorff": MetricSpec("vertex_hausdorff", _vertex_hausdorff, False, "true metric"),
@@ -26,7 +28,7 @@ FAKES = {
 
 @pytest.fixture(scope="module")
 def fake_rates():
-    return pass_rates(check_properties(FAKES, np.random.default_rng(0), 4, progress=False))
+    return pass_rates(check_properties(FAKES, np.random.default_rng(0), 4, SIZED, progress=False))
 
 
 def test_table_has_every_property_for_every_metric(fake_rates):
@@ -62,7 +64,7 @@ def test_dissimilarity_orients_scores():
 def test_our_metrics_have_the_properties_they_are_meant_to_have():
     metrics = standard_metrics(spacing=0.5)
     chosen = {k: metrics[k] for k in ("edge_iou", "hausdorff", "edge_f1", "corner_f1")}
-    rates = pass_rates(check_properties(chosen, np.random.default_rng(1), 3, progress=False))
+    rates = pass_rates(check_properties(chosen, np.random.default_rng(1), 3, SIZED, progress=False))
     for name in chosen:
         assert rates.loc[name, "identity_of_indiscernibles"] == 1.0, name
         assert rates.loc[name, "symmetry"] == 1.0, name

@@ -51,13 +51,17 @@ NEAR_SYMMETRY_TOL = 0.1  # relative gap allowed between d(x, y) and d(y, x) for 
 NOISE_SEVERITY = 0.2  # move_vertices severity of the "noisy copy" in near symmetry and add_noise
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PropertySettings:
-    """Sizes of the property tests: monotonicity ``steps`` and the smoothness path."""
+    """Sizes of the property tests: monotonicity ``steps`` and the smoothness path.
+
+    §7.2's smoothness path comes from :func:`semstruct.chapters.ch7_wireframes.property_settings`;
+    only ``steps`` (no chapter parameter) has a default.
+    """
 
     steps: int = 3
-    smoothness_steps: int = 10
-    smoothness_step: float = 0.05
+    smoothness_steps: int
+    smoothness_step: float
 
 
 def dissimilarity(spec: MetricSpec, pred: Wireframe, gt: Wireframe) -> float:
@@ -193,7 +197,7 @@ def check_properties(
     metrics: dict[str, MetricSpec],
     rng: np.random.Generator,
     trials: int,
-    settings: PropertySettings = PropertySettings(),
+    settings: PropertySettings,
     *,
     progress: bool = True,
 ) -> pd.DataFrame:
