@@ -16,22 +16,25 @@ with 1 on FAIL.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 from results_file import publish
 
+from semstruct.chapters.ch2_uniplane import Ch2UniplaneParams, inference_settings, uniplane_config
 from semstruct.core.resource_usage import measure
 from semstruct.data.synth.plane_fragments import make_fragment_set
-from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet
+from semstruct.methods.uniplane import UniPlaneNet
 from semstruct.methods.uniplane.artifacts import load_uniplane_net
-from semstruct.methods.uniplane.comparison import METHODS, ChapterModels, InferenceSettings, reconstruct
+from semstruct.methods.uniplane.comparison import METHODS, ChapterModels, reconstruct
 from semstruct.types.fragments import FragmentSettings
 
 TARGET_RATIO = 2.0
 
 
+CHAPTER = Ch2UniplaneParams()  # the default profile's sizes and thresholds
 MODELS = Path(__file__).resolve().parents[1] / "reports" / "ch2_uniplane" / "models"
 VARIANTS = {"planarrecon": (False, False), "planarrecon_std": (False, True), "uniplane_nostd": (True, False), "uniplane": (True, True)}
 
@@ -42,14 +45,14 @@ def _network(name: str) -> UniPlaneNet:
     if path.exists():
         return load_uniplane_net(path)
     queries, std = VARIANTS[name]
-    return UniPlaneNet(UniPlaneConfig(use_queries=queries, use_std=std)).eval()
+    return UniPlaneNet(replace(uniplane_config(CHAPTER), use_queries=queries, use_std=std)).eval()
 
 
 def main() -> int:
     torch.manual_seed(0)
     rooms = make_fragment_set(0, 3, FragmentSettings(), desc="rooms")
     models = ChapterModels(*(_network(name) for name in ("planarrecon", "planarrecon_std", "uniplane_nostd", "uniplane")))
-    settings = InferenceSettings(occupancy_threshold=0.5, class_threshold=0.5, mask_threshold=0.5)
+    settings = inference_settings(CHAPTER)
     rows = []
     for method in METHODS:
         times, peaks = [], []

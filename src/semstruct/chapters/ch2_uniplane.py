@@ -1,12 +1,27 @@
-"""Chapter 2 UniPlane: the parameter schema of ``notebooks/ch2_uniplane.ipynb``."""
+"""Chapter 2 UniPlane: the parameter schema of ``notebooks/ch2_uniplane.ipynb`` and the builders of its settings."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field
 
 from semstruct.chapters.schema import ChapterParams, ExistingFile, Probability
+
+if TYPE_CHECKING:
+    from semstruct.methods.uniplane.comparison import InferenceSettings
+    from semstruct.methods.uniplane.network import UniPlaneConfig
+    from semstruct.methods.uniplane.training import UniPlaneTrainSettings
+
+__all__ = ["MODEL_VARIANTS", "Ch2UniplaneParams", "inference_settings", "model_variants", "uniplane_config", "uniplane_train_settings"]
+
+#: Table 2.3's four networks: name -> (use_queries, use_std).
+MODEL_VARIANTS = {
+    "planarrecon": (False, False),
+    "planarrecon_std": (False, True),
+    "uniplane_nostd": (True, False),
+    "uniplane": (True, True),
+}
 
 
 class Ch2UniplaneParams(ChapterParams):
@@ -41,3 +56,55 @@ class Ch2UniplaneParams(ChapterParams):
     texture_steps: int = Field(60, ge=1, description="Adam steps of the rendering-loss refinement")
     texture_resolution: int = Field(64, ge=4, description="texels per side of each plane chart")
     geometry_threshold: float = Field(0.08, gt=0.0, description="distance for Prec/Recall/F-score, metres (paper: 0.05 at 4 cm voxels)")
+
+
+# Builders: the one place where a Chapter 2 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def inference_settings(params: Ch2UniplaneParams) -> InferenceSettings:
+    """Inference shared by Table 2.3's rows: ``occupancy_threshold``, ``class_threshold``, ``mask_threshold``,
+    Seq-RANSAC's ``ransac_threshold``, the plane sweep's ``sweep_depths`` and UniPlane's ``plane_params``."""
+    from semstruct.methods.uniplane.comparison import InferenceSettings
+
+    return InferenceSettings(
+        occupancy_threshold=params.occupancy_threshold,
+        class_threshold=params.class_threshold,
+        mask_threshold=params.mask_threshold,
+        ransac_threshold=params.ransac_threshold,
+        sweep_depths=params.sweep_depths,
+        plane_params=params.plane_params,
+    )
+
+
+def uniplane_config(params: Ch2UniplaneParams) -> UniPlaneConfig:
+    """UniPlane's architecture (with queries and feature std): MnasNet ``alpha``, ``feature_channels``, the 3D trunk
+    (``trunk_width``, ``trunk_layers``), ``embed_dim``, ``n_queries`` and ``decoder_layers``; attention heads keep the library's."""
+    from semstruct.methods.uniplane.network import UniPlaneConfig
+
+    return UniPlaneConfig(
+        alpha=params.alpha,
+        feature_channels=params.feature_channels,
+        width=params.trunk_width,
+        trunk_layers=params.trunk_layers,
+        embed_dim=params.embed_dim,
+        n_queries=params.n_queries,
+        decoder_layers=params.decoder_layers,
+    )
+
+
+def model_variants(params: Ch2UniplaneParams) -> dict[str, UniPlaneConfig]:
+    """Table 2.3's networks (:data:`MODEL_VARIANTS`), each :func:`uniplane_config` with or without queries and std."""
+    from dataclasses import replace
+
+    config = uniplane_config(params)
+    return {name: replace(config, use_queries=queries, use_std=std) for name, (queries, std) in MODEL_VARIANTS.items()}
+
+
+def uniplane_train_settings(params: Ch2UniplaneParams, config: UniPlaneConfig) -> UniPlaneTrainSettings:
+    """Training of one network ``config``: ``epochs`` of Adam at ``lr``, the 2D backbone from ``mnasnet_weights``
+    (``None``: from scratch); the loss weights and mask targets keep the library's."""
+    from semstruct.methods.uniplane.training import UniPlaneTrainSettings
+
+    return UniPlaneTrainSettings(config=config, epochs=params.epochs, lr=params.lr, backbone_weights=params.mnasnet_weights)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from semstruct.chapters.ch2_uniplane import Ch2UniplaneParams, inference_settings
 from semstruct.data.synth.plane_fragments import make_fragment_scene
 from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet, mask_plane_parameters
 from semstruct.methods.uniplane.comparison import METHODS, ChapterModels, InferenceSettings, reconstruct, run_methods
@@ -12,6 +13,9 @@ from semstruct.types.fragments import FragmentSettings
 from semstruct.types.plane_set import PlaneSet
 
 pytestmark = pytest.mark.trains
+
+#: Chapter 2's inference thresholds (0.5, 0.5, 0.5; Seq-RANSAC 0.25 m; 48 sweep depths; query plane parameters).
+INFERENCE = inference_settings(Ch2UniplaneParams())
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +38,7 @@ def test_run_methods_scores_times_and_keys_every_room(room):
         calls.append(method)
         return (oracle if method == "UniPlane" else PlaneSet.empty(oracle.voxel_size)), None
 
-    table, planes, occupancy = run_methods({"A": [room]}, None, InferenceSettings(), threshold=0.08, methods=("UniPlane", "PlanarRecon"), progress=False, reconstruct_fn=fake)
+    table, planes, occupancy = run_methods({"A": [room]}, None, INFERENCE, threshold=0.08, methods=("UniPlane", "PlanarRecon"), progress=False, reconstruct_fn=fake)
     assert calls == ["UniPlane", "PlanarRecon"] and occupancy == {}
     assert list(table.method) == ["UniPlane", "PlanarRecon"]
     good, empty = table.iloc[0], table.iloc[1]
@@ -44,7 +48,7 @@ def test_run_methods_scores_times_and_keys_every_room(room):
 
 
 def test_untrained_networks_run_every_row(room):
-    config = UniPlaneConfig(n_queries=4, width=8, embed_dim=8, feature_channels=4, trunk_layers=1, heads=2, decoder_layers=1)
+    config = UniPlaneConfig(alpha=0.5, n_queries=4, width=8, embed_dim=8, feature_channels=4, trunk_layers=1, heads=2, decoder_layers=1)
     nets = [UniPlaneNet(c) for c in (
         UniPlaneConfig(**{**config.__dict__, "use_queries": False, "use_std": False}),
         UniPlaneConfig(**{**config.__dict__, "use_queries": False}),
@@ -52,7 +56,7 @@ def test_untrained_networks_run_every_row(room):
         config,
     )]
     models = ChapterModels(*nets)
-    settings = InferenceSettings(occupancy_threshold=0.0, class_threshold=0.0, mask_threshold=0.0, sweep_depths=8)
+    settings = InferenceSettings(occupancy_threshold=0.0, class_threshold=0.0, mask_threshold=0.0, ransac_threshold=0.25, sweep_depths=8, plane_params="query")
     for method in METHODS:
         planes, _ = reconstruct(method, room, models, settings)
         assert isinstance(planes, PlaneSet) and planes.points.shape[1] == 3

@@ -30,7 +30,7 @@ from semstruct.types.plane_set import PlaneSet
 
 pytestmark = pytest.mark.trains
 
-SMALL = UniPlaneConfig(width=16, trunk_layers=2, embed_dim=8, n_queries=12, decoder_layers=1)
+SMALL = UniPlaneConfig(alpha=0.5, feature_channels=16, width=16, trunk_layers=2, embed_dim=8, n_queries=12, decoder_layers=1)
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def test_local_world_planes_round_trip_and_targets(room):
 
 
 def test_train_predict_and_track_end_to_end(room):
-    settings = UniPlaneTrainSettings(config=SMALL, epochs=2, lr=3e-3)
+    settings = UniPlaneTrainSettings(config=SMALL, epochs=2, lr=3e-3, backbone_weights=None)
     net, history = train_uniplane([room], settings, seed=0, progress=False)
     assert list(history.epoch) == [0, 1] and {"loss", "cls", "dice", "occupancy", "s_per_step"} <= set(history.columns)
     assert np.isfinite(history.loss).all()
@@ -154,7 +154,7 @@ def test_train_predict_and_track_end_to_end(room):
 
 
 def test_training_is_deterministic_and_voxel_only_model_runs(room):
-    settings = UniPlaneTrainSettings(config=dataclasses.replace(SMALL, use_queries=False, use_std=False), epochs=1)
+    settings = UniPlaneTrainSettings(config=dataclasses.replace(SMALL, use_queries=False, use_std=False), epochs=1, lr=1e-3, backbone_weights=None)
     net_a, hist_a = train_uniplane([room], settings, seed=1, progress=False)
     _, hist_b = train_uniplane([room], settings, seed=1, progress=False)
     assert np.allclose(hist_a.loss, hist_b.loss) and "cls" not in hist_a
@@ -165,7 +165,7 @@ def test_training_is_deterministic_and_voxel_only_model_runs(room):
 
 
 def test_fragment_loss_hands_matched_queries_on_as_tracks(room):
-    settings = UniPlaneTrainSettings(config=SMALL)
+    settings = UniPlaneTrainSettings(config=SMALL, epochs=10, lr=1e-3, backbone_weights=None)
     torch.manual_seed(0)
     net = UniPlaneNet(SMALL)
     first, second = (fragment_targets(f, room.scene.planes) for f in room.fragments[:2])

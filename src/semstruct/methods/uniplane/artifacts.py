@@ -84,8 +84,9 @@ def read_chapter2(folder: str | Path, n_rooms: int) -> Chapter2Run:
         max_fragments=params["max_fragments"], val_b_shape=params["val_b_shape"], val_b_furniture=params["val_b_furniture"],
     )
     inference = InferenceSettings(
-        params["occupancy_threshold"], params["class_threshold"], params["mask_threshold"],
-        params["ransac_threshold"], params["sweep_depths"], params["plane_params"],
+        occupancy_threshold=params["occupancy_threshold"], class_threshold=params["class_threshold"],
+        mask_threshold=params["mask_threshold"], ransac_threshold=params["ransac_threshold"],
+        sweep_depths=params["sweep_depths"], plane_params=params["plane_params"],
     )
     return Chapter2Run(
         params, models, validation_sets(params["seed"], n_rooms, base, set_b), {"A": base, "B": set_b}, inference, params["geometry_threshold"]

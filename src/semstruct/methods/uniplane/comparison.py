@@ -45,17 +45,19 @@ METHODS = (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class InferenceSettings:
     """Thresholds of inference shared by the rows; ``plane_params`` is UniPlane's read-out (see
-    :func:`semstruct.methods.uniplane.mask_plane_parameters`)."""
+    :func:`semstruct.methods.uniplane.mask_plane_parameters`).
 
-    occupancy_threshold: float = 0.5
-    class_threshold: float = 0.5
-    mask_threshold: float = 0.5
-    ransac_threshold: float = 0.25
-    sweep_depths: int = 48
-    plane_params: str = "query"
+    Chapter 2's come from :func:`semstruct.chapters.ch2_uniplane.inference_settings`."""
+
+    occupancy_threshold: float
+    class_threshold: float
+    mask_threshold: float
+    ransac_threshold: float
+    sweep_depths: int
+    plane_params: str
 
 
 @dataclass(frozen=True)

@@ -41,22 +41,24 @@ IMAGE_MEAN = (0.485, 0.456, 0.406)  # ImageNet statistics, as torchvision's Mnas
 IMAGE_STD = (0.229, 0.224, 0.225)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class UniPlaneConfig:
     """Architecture of :class:`UniPlaneNet`.
 
     ``use_std`` adds the multi-view feature std to the volume (Table 2.3 ablation);
     ``use_queries=False`` keeps only the per-voxel heads (the PlanarRecon-style model).
-    ``n_queries`` is N (100 in the paper).
+    ``n_queries`` is N (100 in the paper). Chapter 2's sizes come from
+    :func:`semstruct.chapters.ch2_uniplane.uniplane_config`; only ``heads`` and the two
+    variant switches (no chapter parameters) have defaults.
     """
 
-    alpha: float = 0.5
-    feature_channels: int = 16
-    width: int = 32
-    trunk_layers: int = 3
-    embed_dim: int = 32
-    n_queries: int = 48
-    decoder_layers: int = 2
+    alpha: float
+    feature_channels: int
+    width: int
+    trunk_layers: int
+    embed_dim: int
+    n_queries: int
+    decoder_layers: int
     heads: int = 4
     use_std: bool = True
     use_queries: bool = True
@@ -137,7 +139,7 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
 class UniPlaneNet(nn.Module):
     """Backbone, feature volume, 3D trunk, per-voxel heads and (optionally) the query decoder."""
 
-    def __init__(self, config: UniPlaneConfig = UniPlaneConfig()):
+    def __init__(self, config: UniPlaneConfig):
         super().__init__()
         c = self.config = config
         self.backbone = MnasNetBackbone(c.alpha, c.feature_channels)

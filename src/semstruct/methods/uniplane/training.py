@@ -11,7 +11,7 @@ gradient, so a step costs one fragment's forward and backward pass.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -36,7 +36,7 @@ __all__ = ["UniPlaneTrainSettings", "train_uniplane", "fragment_loss"]
 Track = tuple[torch.Tensor, np.ndarray]  # (K, width) track query embeddings, (K,) their scene plane ids
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class UniPlaneTrainSettings:
     """Optimisation of :class:`UniPlaneNet`: Adam ``lr`` for ``epochs`` passes over all fragments.
 
@@ -45,16 +45,17 @@ class UniPlaneTrainSettings:
     ``query_weight`` scales Eq. (2.1) against the per-voxel losses.
     ``backbone_weights``: a local torchvision MnasNet state dict the 2D backbone starts from
     (§2.4.1 uses ImageNet weights); ``None`` trains it from scratch.
+    Chapter 2's come from :func:`semstruct.chapters.ch2_uniplane.uniplane_train_settings`.
     """
 
-    config: UniPlaneConfig = field(default_factory=UniPlaneConfig)
-    epochs: int = 10
-    lr: float = 1e-3
+    config: UniPlaneConfig
+    epochs: int
+    lr: float
     min_plane_voxels: int = 5
     no_object_weight: float = NO_OBJECT_WEIGHT
     track: bool = True
     query_weight: float = 1.0
-    backbone_weights: str | None = None
+    backbone_weights: str | None
 
 
 def fragment_loss(
