@@ -326,6 +326,8 @@ ch4_orientdream:
   image_size: 16
   unet_channels: [32, 48, 64]
   context_dim: 64
+  unet_heads: 4
+  unet_groups: 8
   base_steps: 1000
   finetune_steps: 600
   batch_size: 32

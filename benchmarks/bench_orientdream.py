@@ -45,9 +45,9 @@ def main() -> int:
     torch.manual_seed(0)
     tokenizer = CaptionTokenizer.from_captions(["a red bunny", "a wooden chair"])
     text = TextEncoder(tokenizer, dim=64)
-    unet = ConditionalUNet(UNetConfig())
+    unet = ConditionalUNet(UNetConfig(channels=(32, 48, 64), context_dim=64, heads=4, groups=8))  # the default profile's UNet
     images = torch.rand(64, 3, SIZE, SIZE) * 2 - 1
-    train = DiffusionTrainSettings(steps=5, batch_size=32)
+    train = DiffusionTrainSettings(steps=5, batch_size=32, lr=3e-4, p_uncond=0.1, prediction="epsilon", seed=0)
     tic = time.perf_counter()
     train_diffusion(unet, text, images, ["a red bunny"] * 64, train, progress=False)
     train_rate = 5 * 32 / (time.perf_counter() - tic)
@@ -68,8 +68,10 @@ def main() -> int:
     rays_rate = 2 * SIZE * SIZE / median_seconds(render_step, 5)
 
     guidance = orientation_guidance(unet, text, OrientationEmbedding("quaternion_sine", 64).eval(), "a red bunny", 20.0, NoiseSchedule())
-    sds = optimize_sds(ObjectField(), guidance, CameraRanges(), SDSSettings(iterations=12, batch=2, width=SIZE, height=SIZE, n_samples=24), progress=False)
-    dec = optimize_decoupled(ObjectField(), guidance, CameraRanges(), DecoupledSettings(iterations=6, nerf_steps_per_eval=4, batch=2, width=SIZE, height=SIZE, n_samples=24), progress=False)
+    sds = optimize_sds(ObjectField(), guidance, CameraRanges(), SDSSettings(iterations=12, batch=2, lr=1e-2, width=SIZE, height=SIZE, n_samples=24, seed=0), progress=False)
+    dec = optimize_decoupled(ObjectField(), guidance, CameraRanges(), DecoupledSettings(
+        iterations=6, nerf_steps_per_eval=4, batch=2, lr=1e-2, step_start=1.0, step_end=0.25, width=SIZE, height=SIZE, n_samples=24, seed=0
+    ), progress=False)
     sds_step = float(np.median(sds.seconds.iloc[2:]))
     dec_step = float(np.median(dec.seconds.iloc[1:]))
     lines = [

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 import torch
 
+from orientdream_settings import view_classifier_config
+
 from semstruct.data.synth.objects import make_object
 from semstruct.metrics.image_generation import adjacent_view_distance, frechet_distance, inception_score, perceptual_distance
 from semstruct.nn.pretrained_adapters import LpipsDistance
-from semstruct.nn.view_classifier import ViewClassifier, ViewClassifierConfig, unit_images
+from semstruct.nn.view_classifier import ViewClassifier, unit_images
 from semstruct.render.object_views import orbit_pose, render_object
 from semstruct.render.raycast import default_intrinsics
 
@@ -105,7 +107,7 @@ def _ring(step_deg: float, views: int = 8) -> torch.Tensor:
 
 def test_adjacent_view_distance_is_zero_for_identical_views_and_grows_with_view_change():
     torch.manual_seed(0)
-    features = ViewClassifier(ViewClassifierConfig()).eval().conv_features
+    features = ViewClassifier(view_classifier_config()).eval().conv_features
     same = _ring(0.0)
     assert adjacent_view_distance(same, features) == pytest.approx(0.0, abs=1e-9)
     small, large = adjacent_view_distance(_ring(5.0), features, closed=False), adjacent_view_distance(_ring(45.0), features)

@@ -7,8 +7,10 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from orientdream_settings import clip_config
+
 from semstruct.data.synth.objects import random_object
-from semstruct.nn.contrastive_clip import ClipConfig, clip_score, contrastive_loss, r_precision, train_clip
+from semstruct.nn.contrastive_clip import clip_score, contrastive_loss, r_precision, train_clip
 from semstruct.nn.pretrained_adapters import OpenClipScorer
 from semstruct.nn.text_encoder import CaptionTokenizer
 from semstruct.render.object_views import render_object, sample_orbit
@@ -43,7 +45,7 @@ def trained():
     objects = [random_object(np.random.default_rng(200 + i)) for i in range(12)]
     images, captions = _renders(objects, 32, seed=0)
     tokenizer = CaptionTokenizer.from_captions(captions)
-    model, history = train_clip(images, captions, tokenizer, ClipConfig(epochs=16, batch_size=32), progress=False)
+    model, history = train_clip(images, captions, tokenizer, clip_config(epochs=16, batch_size=32), progress=False)
     torch.set_num_threads(n)
     return model, history, _renders(objects, 8, seed=1)
 
@@ -102,9 +104,9 @@ def test_clip_score_and_r_precision_on_fixed_embeddings():
 
 def test_config_validation_names_the_field():
     with pytest.raises(ValueError, match="batch_size"):
-        ClipConfig(batch_size=1)
+        clip_config(batch_size=1)
     with pytest.raises(ValueError, match="init_temperature"):
-        ClipConfig(init_temperature=5.0)
+        clip_config(init_temperature=5.0)
 
 
 def test_trained_clip_retrieves_the_caption_of_held_out_renders(trained):

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 import torch
 
+from orientdream_settings import view_classifier_config
+
 from semstruct.data.synth.objects import make_object
 from semstruct.methods.orientdream.janus import count_janus
 from semstruct.nn.view_classifier import (
     ViewClassifier,
-    ViewClassifierConfig,
     azimuth_bins,
     bin_centres_deg,
     predict_views,
@@ -44,7 +45,7 @@ def trained():
     torch.set_num_threads(1)
     objects = [make_object(c, np.random.default_rng(100 + i)) for i, c in enumerate(CATEGORIES)]
     train = _renders(objects, 48, seed=0)
-    model, history = train_view_classifier(*train, ViewClassifierConfig(epochs=10, batch_size=32), progress=False)
+    model, history = train_view_classifier(*train, view_classifier_config(epochs=10, batch_size=32), progress=False)
     torch.set_num_threads(n)
     return model, history, _renders(objects, 16, seed=1), objects
 
@@ -70,15 +71,15 @@ def test_unit_images_formats_and_errors():
 
 def test_config_validation_names_the_field():
     with pytest.raises(ValueError, match="n_bins"):
-        ViewClassifierConfig(n_bins=1)
+        view_classifier_config(n_bins=1)
     with pytest.raises(ValueError, match="lr"):
-        ViewClassifierConfig(lr=0.0)
+        view_classifier_config(lr=0.0)
     with pytest.raises(ValueError, match="channels"):
-        ViewClassifierConfig(channels=())
+        view_classifier_config(channels=())
 
 
 def test_shapes_of_heads_features_and_conv_layers():
-    model = ViewClassifier(ViewClassifierConfig(channels=(8, 16), feature_dim=24)).eval()
+    model = ViewClassifier(view_classifier_config(channels=(8, 16), feature_dim=24)).eval()
     az, cat, feats = model(torch.rand(3, 3, 16, 16))
     assert az.shape == (3, 8) and cat.shape == (3, len(CATEGORIES)) and feats.shape == (3, 24)
     maps = model.conv_features(torch.rand(3, 3, 16, 16))
@@ -86,7 +87,7 @@ def test_shapes_of_heads_features_and_conv_layers():
 
 
 def test_azimuth_deg_is_the_circular_mean_of_bin_probabilities():
-    model = ViewClassifier(ViewClassifierConfig(channels=(4,), feature_dim=8))
+    model = ViewClassifier(view_classifier_config(channels=(4,), feature_dim=8))
     probs = np.array([0.4, 0.05, 0.0, 0.0, 0.0, 0.0, 0.05, 0.5]) + 1e-12
     with torch.no_grad():
         model.azimuth_head.weight.zero_()
@@ -106,7 +107,7 @@ def test_training_is_deterministic_and_logs_every_epoch():
     rng = np.random.default_rng(0)
     images = rng.integers(0, 256, (12, 16, 16, 3), dtype=np.uint8)
     azimuths, categories = rng.uniform(0, 360, 12), rng.integers(0, len(CATEGORIES), 12)
-    cfg = ViewClassifierConfig(channels=(4, 8), feature_dim=16, epochs=2, batch_size=8, seed=3)
+    cfg = view_classifier_config(channels=(4, 8), feature_dim=16, epochs=2, batch_size=8, seed=3)
     _, h1 = train_view_classifier(images, azimuths, categories, cfg, progress=False)
     _, h2 = train_view_classifier(images, azimuths, categories, cfg, progress=False)
     assert list(h1.columns) == ["epoch", "loss", "azimuth_accuracy", "category_accuracy", "seconds"]

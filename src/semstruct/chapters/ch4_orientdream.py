@@ -1,12 +1,41 @@
-"""Chapter 4 OrientDream: the parameter schema of ``notebooks/ch4_orientdream.ipynb``."""
+"""Chapter 4 OrientDream: the parameter schema of ``notebooks/ch4_orientdream.ipynb``, the builders of its settings and its ring renders."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field
 
 from semstruct.chapters.schema import ChapterParams, Probability
+
+if TYPE_CHECKING:
+    import numpy as np
+    import torch
+
+    from semstruct.methods.orientdream.diffusion import DiffusionTrainSettings
+    from semstruct.methods.orientdream.text_to_3d import DecoupledSettings, SDSSettings
+    from semstruct.methods.orientdream.unet import UNetConfig
+    from semstruct.nn.contrastive_clip import ClipConfig
+    from semstruct.nn.view_classifier import ViewClassifierConfig
+
+__all__ = [
+    "RING_SAMPLES",
+    "Ch4OrientdreamParams",
+    "clip_config",
+    "decoupled_settings",
+    "diffusion_train_settings",
+    "finetune_settings",
+    "progress_logger",
+    "render_ring",
+    "sds_settings",
+    "to_uint8",
+    "unet_config",
+    "view_classifier_config",
+]
+
+#: Samples per ray of the evaluation renders (finer than the optimisation's ``t3d_samples``).
+RING_SAMPLES = 64
 
 
 class Ch4OrientdreamParams(ChapterParams):
@@ -23,6 +52,8 @@ class Ch4OrientdreamParams(ChapterParams):
     )
     unet_channels: list[Annotated[int, Field(ge=8, multiple_of=8)]] = Field(default_factory=lambda: [32, 48, 64])
     context_dim: int = Field(64, ge=8, multiple_of=8, description="text context width")
+    unet_heads: int = Field(4, ge=1, description="attention heads of the UNet (must divide the channels of its attention levels)")
+    unet_groups: int = Field(8, ge=1, description="GroupNorm groups of the UNet (must divide every level's channels)")
     base_steps: int = Field(1000, ge=1, description="Adam steps of the base model (the 'SD')")
     finetune_steps: int = Field(
         600, ge=1, description="Adam steps of every view-conditioned fine-tune, 10 epochs of the textured set (paper: 2 epochs of MVImgNet)"
@@ -58,3 +89,125 @@ class Ch4OrientdreamParams(ChapterParams):
     ring_views: int = Field(8, ge=4, description="renders per scene on the evaluation ring (Fig. 4.7: 0/45/90/...)")
     janus_views: int = Field(16, ge=4, description="renders per scene for the Janus counter")
     mesh_resolution: int = Field(48, ge=8)
+
+
+# Builders: the one place where a Chapter 4 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def view_classifier_config(params: Ch4OrientdreamParams) -> ViewClassifierConfig:
+    """The in-domain view classifier (the evaluators' stand-in): ``evaluator_epochs``, ``seed``; its architecture keeps the library's."""
+    from semstruct.nn.view_classifier import ViewClassifierConfig
+
+    return ViewClassifierConfig(epochs=params.evaluator_epochs, seed=params.seed)
+
+
+def clip_config(params: Ch4OrientdreamParams) -> ClipConfig:
+    """The in-domain CLIP: a text tower ``context_dim`` wide, ``evaluator_epochs``, ``seed``."""
+    from semstruct.nn.contrastive_clip import ClipConfig
+
+    return ClipConfig(text_dim=params.context_dim, epochs=params.evaluator_epochs, seed=params.seed)
+
+
+def unet_config(params: Ch4OrientdreamParams) -> UNetConfig:
+    """The diffusion UNet: ``unet_channels`` per level, ``context_dim``, ``unet_heads`` attention heads, ``unet_groups`` GroupNorm groups."""
+    from semstruct.methods.orientdream.unet import UNetConfig
+
+    return UNetConfig(channels=tuple(params.unet_channels), context_dim=params.context_dim, heads=params.unet_heads, groups=params.unet_groups)
+
+
+def diffusion_train_settings(params: Ch4OrientdreamParams) -> DiffusionTrainSettings:
+    """Training of the base model (the "SD"), Eq. (4.5): ``base_steps`` Adam steps at ``lr`` on ``batch_size`` images,
+    caption dropout ``p_uncond``, ``prediction`` (ε or v), ``seed``."""
+    from semstruct.methods.orientdream.diffusion import DiffusionTrainSettings
+
+    return DiffusionTrainSettings(
+        steps=params.base_steps,
+        batch_size=params.batch_size,
+        lr=params.lr,
+        p_uncond=params.p_uncond,
+        prediction=params.prediction,
+        seed=params.seed,
+    )
+
+
+def finetune_settings(params: Ch4OrientdreamParams) -> DiffusionTrainSettings:
+    """Every view-conditioned fine-tune: :func:`diffusion_train_settings` with ``finetune_steps`` at ``finetune_lr``."""
+    from dataclasses import replace
+
+    return replace(diffusion_train_settings(params), steps=params.finetune_steps, lr=params.finetune_lr)
+
+
+def sds_settings(params: Ch4OrientdreamParams) -> SDSSettings:
+    """Text-to-3D with SDS: ``sds_iterations`` steps of ``t3d_batch`` views at ``t3d_lr``, renders ``image_size`` square
+    with ``t3d_samples`` per ray, ``seed`` (the notebook re-seeds per prompt)."""
+    from semstruct.methods.orientdream.text_to_3d import SDSSettings
+
+    return SDSSettings(
+        iterations=params.sds_iterations,
+        batch=params.t3d_batch,
+        lr=params.t3d_lr,
+        width=params.image_size,
+        height=params.image_size,
+        n_samples=params.t3d_samples,
+        seed=params.seed,
+    )
+
+
+def decoupled_settings(params: Ch4OrientdreamParams) -> DecoupledSettings:
+    """Decoupled back-propagation: ``decoupled_iterations`` diffusion evaluations of ``nerf_steps_per_eval`` NeRF updates,
+    DDIM jumps from ``step_start`` to ``step_end``; batch, lr, size, samples and seed as :func:`sds_settings`."""
+    from semstruct.methods.orientdream.text_to_3d import DecoupledSettings
+
+    return DecoupledSettings(
+        iterations=params.decoupled_iterations,
+        nerf_steps_per_eval=params.nerf_steps_per_eval,
+        batch=params.t3d_batch,
+        lr=params.t3d_lr,
+        step_start=params.step_start,
+        step_end=params.step_end,
+        width=params.image_size,
+        height=params.image_size,
+        n_samples=params.t3d_samples,
+        seed=params.seed,
+    )
+
+
+def render_ring(params: Ch4OrientdreamParams, field: Any, poses: np.ndarray) -> torch.Tensor:
+    """Renders (V, 3, H, W) in [0, 1] of ``field`` from camera-to-world ``poses`` (V, 4, 4), ``image_size`` square,
+    :data:`RING_SAMPLES` per ray."""
+    import torch
+
+    from semstruct.nn.object_field import render_views
+    from semstruct.render.raycast import default_intrinsics
+
+    K = torch.as_tensor(default_intrinsics(params.image_size, params.image_size), dtype=torch.float32)
+    with torch.no_grad():
+        views = render_views(
+            field, torch.as_tensor(poses, dtype=torch.float32), K.expand(len(poses), 3, 3), params.image_size, params.image_size, n_samples=RING_SAMPLES
+        )
+        return views.clamp(0.0, 1.0)  # compositing rounds a white background to 1 ± 1e-7
+
+
+def to_uint8(x: torch.Tensor) -> np.ndarray:
+    """(V, 3, H, W) renders in [0, 1] as uint8 images (V, H, W, 3)."""
+    import numpy as np
+
+    return (x.clamp(0, 1).permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
+
+
+def progress_logger(params: Ch4OrientdreamParams, rec: Any, method: str, pose: np.ndarray) -> Callable[[int, Any], None]:
+    """``on_step`` callback of a text-to-3D run: a render from ``pose`` (1, 4, 4) to ``rec`` on the `step` timeline,
+    about ten times per run (``sds_iterations``, or ``decoupled_iterations`` for OrientDream-decoupled)."""
+    import rerun as rr
+
+    every = max(1, (params.sds_iterations if method != "OrientDream-decoupled" else params.decoupled_iterations) // 10)
+    path = f"orientdream/progress/{method.lower().replace('-', '_')}/render"
+
+    def on_step(step: int, field: Any) -> None:
+        if step % every == 0:
+            rec.set_time("step", sequence=step)
+            rec.log(path, rr.Image(to_uint8(render_ring(params, field, pose))[0]))
+
+    return on_step

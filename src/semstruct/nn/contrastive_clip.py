@@ -36,7 +36,7 @@ __all__ = ["ClipConfig", "ContrastiveClip", "contrastive_loss", "train_clip", "c
 _MAX_LOGIT_SCALE = math.log(100.0)  # CLIP clamps the learned inverse temperature at 100
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ClipConfig:
     """Architecture and training settings of :class:`ContrastiveClip`.
 
@@ -61,15 +61,15 @@ class ClipConfig:
     embed_dim: int = 64
     channels: tuple[int, ...] = (16, 32, 64)
     image_feature_dim: int = 128
-    text_dim: int = 64
+    text_dim: int
     text_layers: int = 2
     text_heads: int = 4
     init_temperature: float = 0.07
-    epochs: int = 10
+    epochs: int
     batch_size: int = 64
     lr: float = 2e-3
     weight_decay: float = 1e-4
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("embed_dim", "image_feature_dim", "text_dim", "text_layers", "text_heads", "epochs", "batch_size"):
@@ -94,7 +94,7 @@ class ContrastiveClip(nn.Module):
     ``logit_scale`` is ``log(1/τ)``.
     """
 
-    def __init__(self, tokenizer: CaptionTokenizer, config: ClipConfig = ClipConfig()) -> None:
+    def __init__(self, tokenizer: CaptionTokenizer, config: ClipConfig) -> None:
         super().__init__()
         self.config = config
         self.tokenizer = tokenizer
@@ -161,7 +161,7 @@ def train_clip(
     images,
     captions: Sequence[str],
     tokenizer: CaptionTokenizer,
-    settings: ClipConfig = ClipConfig(),
+    settings: ClipConfig,
     *,
     progress: bool = True,
 ) -> tuple[ContrastiveClip, pd.DataFrame]:

@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ViewClassifierConfig:
     """Architecture and training settings of the view classifier.
 
@@ -74,11 +74,11 @@ class ViewClassifierConfig:
     n_categories: int = len(CATEGORIES)
     channels: tuple[int, ...] = (16, 32, 64)
     feature_dim: int = 128
-    epochs: int = 10
+    epochs: int
     batch_size: int = 64
     lr: float = 4e-3
     weight_decay: float = 1e-4
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("n_bins", "n_categories", "feature_dim", "epochs", "batch_size"):
@@ -183,7 +183,7 @@ class ViewClassifier(nn.Module):
     category logits (B, n_categories), features (B, feature_dim))``.
     """
 
-    def __init__(self, config: ViewClassifierConfig = ViewClassifierConfig()) -> None:
+    def __init__(self, config: ViewClassifierConfig) -> None:
         super().__init__()
         self.config = config
         self.encoder = ConvEncoder(config.channels, config.feature_dim)
@@ -203,7 +203,7 @@ def train_view_classifier(
     images,
     azimuths,
     categories,
-    settings: ViewClassifierConfig = ViewClassifierConfig(),
+    settings: ViewClassifierConfig,
     *,
     progress: bool = True,
 ) -> tuple[ViewClassifier, pd.DataFrame]:

@@ -6,9 +6,10 @@ import pytest
 import torch
 from torch import nn
 
+from orientdream_settings import diffusion_settings, unet_config
+
 from semstruct.methods.orientdream.diffusion import (
     Condition,
-    DiffusionTrainSettings,
     NoiseSchedule,
     ddim_sample,
     ddim_timesteps,
@@ -20,11 +21,11 @@ from semstruct.methods.orientdream.diffusion import (
     train_diffusion,
 )
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding
-from semstruct.methods.orientdream.unet import ConditionalUNet, UNetConfig
+from semstruct.methods.orientdream.unet import ConditionalUNet
 from semstruct.nn.text_encoder import CaptionTokenizer, TextEncoder
 from semstruct.render.object_views import orbit_pose
 
-TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4)
+TINY = unet_config(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4)
 
 
 pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
@@ -194,7 +195,7 @@ def test_sds_grad_weighting_and_surrogate_loss():
 
 
 def test_default_unet_size_and_shapes():
-    unet = ConditionalUNet()
+    unet = ConditionalUNet(unet_config())
     n = sum(p.numel() for p in unet.parameters())
     assert 300_000 <= n <= 700_000
     context, mask = torch.randn(2, 16, 64), torch.zeros(2, 16, dtype=torch.bool)
@@ -220,7 +221,7 @@ def test_cross_attention_ignores_masked_context_and_uses_the_rest():
 
 
 def test_camera_embedding_starts_neutral_and_then_changes_the_output():
-    cfg = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4, camera_dim=16)
+    cfg = unet_config(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4, camera_dim=16)
     unet = ConditionalUNet(cfg)
     _randomize(unet)
     nn.init.zeros_(unet.camera_embed.mlp[-1].weight)
@@ -236,9 +237,9 @@ def test_camera_embedding_starts_neutral_and_then_changes_the_output():
 
 def test_unet_validation_messages():
     with pytest.raises(ValueError, match=r"UNetConfig.channels must be divisible by groups=8, got \(32, 20\)"):
-        UNetConfig(channels=(32, 20))
+        unet_config(channels=(32, 20))
     with pytest.raises(ValueError, match=r"UNetConfig.attention_levels must index channels \(0 … 2\), got \(3,\)"):
-        UNetConfig(attention_levels=(3,))
+        unet_config(attention_levels=(3,))
     unet = ConditionalUNet(TINY)
     with pytest.raises(ValueError, match=r"x must have shape \(B, 3, H, W\) with H and W divisible by 2, got \(1, 3, 15, 16\)"):
         unet(torch.zeros(1, 3, 15, 16), 0, torch.zeros(1, 2, 8))
@@ -273,8 +274,8 @@ def test_overfit_one_image_then_sample_it():
     x = images_to_tensor(img)
     torch.manual_seed(0)
     text = _text(max_length=4)
-    unet = ConditionalUNet(UNetConfig(channels=(16, 32, 32), attention_levels=(2,), context_dim=8, heads=2, groups=4))
-    settings = DiffusionTrainSettings(steps=500, batch_size=8, lr=2e-3, p_uncond=0.0, train_text_encoder=False, seed=0)
+    unet = ConditionalUNet(unet_config(channels=(16, 32, 32), attention_levels=(2,), context_dim=8, heads=2, groups=4))
+    settings = diffusion_settings(steps=500, batch_size=8, lr=2e-3, p_uncond=0.0, train_text_encoder=False, seed=0)
     history = train_diffusion(unet, text, x, ["a red ball"], settings, progress=False)
     assert list(history.columns) == ["step", "loss", "seconds"] and len(history) == 500
     assert history.loss.iloc[:20].mean() > 20 * history.loss.iloc[-50:].mean()
@@ -295,8 +296,8 @@ def test_v_prediction_model_overfits_one_image_and_needs_its_own_schedule_to_sam
     x = images_to_tensor(img)
     torch.manual_seed(0)
     text = _text(max_length=4)
-    unet = ConditionalUNet(UNetConfig(channels=(16, 32, 32), attention_levels=(2,), context_dim=8, heads=2, groups=4))
-    settings = DiffusionTrainSettings(steps=300, batch_size=8, lr=2e-3, p_uncond=0.0, train_text_encoder=False, prediction="v_prediction", seed=0)
+    unet = ConditionalUNet(unet_config(channels=(16, 32, 32), attention_levels=(2,), context_dim=8, heads=2, groups=4))
+    settings = diffusion_settings(steps=300, batch_size=8, lr=2e-3, p_uncond=0.0, train_text_encoder=False, prediction="v_prediction", seed=0)
     train_diffusion(unet, text, x, ["a red ball"], settings, progress=False)
     cond = make_condition(text, ["a red ball"] * 4)
     baseline = float((x - x.mean(dim=(2, 3), keepdim=True)).abs().mean())
@@ -315,7 +316,7 @@ def test_orientation_fine_tune_trains_the_embedding_and_keeps_a_frozen_text_enco
     poses = np.stack([orbit_pose(a, 10.0) for a in (0.0, 90.0, 180.0, 270.0)])
     images = torch.rand(4, 3, 16, 16) * 2 - 1
     before = {k: v.clone() for k, v in text.state_dict().items()}
-    settings = DiffusionTrainSettings(steps=3, batch_size=4, lr=1e-3, train_text_encoder=False)
+    settings = diffusion_settings(steps=3, batch_size=4, lr=1e-3, train_text_encoder=False)
     history = train_diffusion(unet, text, images, ["a red ball"] * 4, settings, poses=poses, orientation=orientation, progress=False)
     assert len(history) == 3 and np.isfinite(history.loss).all()
     assert orientation.mlp[-1].weight.abs().sum() > 0  # left its zero start: gradients reach p through c′ = c + p
@@ -337,16 +338,16 @@ def test_caption_dropout_replaces_captions_by_the_empty_prompt():
         text = _text()
         before = words(text)
         # Three steps: the zero-initialised output layers pass no gradient to the context before that.
-        settings = DiffusionTrainSettings(steps=3, batch_size=2, lr=1e-2, p_uncond=p_uncond)
+        settings = diffusion_settings(steps=3, batch_size=2, lr=1e-2, p_uncond=p_uncond)
         train_diffusion(ConditionalUNet(TINY), text, torch.zeros(2, 3, 16, 16), ["a red ball", "a blue cube"], settings, progress=False)
         assert (not torch.equal(words(text), before)) == changes
 
 
 def test_camera_input_training_and_validation_messages():
-    cfg = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4, camera_dim=16)
+    cfg = unet_config(channels=(8, 16), attention_levels=(1,), context_dim=8, heads=2, groups=4, camera_dim=16)
     poses = np.stack([orbit_pose(a, 0.0) for a in (0.0, 180.0)])
     text, images = _text(), torch.zeros(2, 3, 16, 16)
-    settings = DiffusionTrainSettings(steps=1, batch_size=2)
+    settings = diffusion_settings(steps=1, batch_size=2)
     history = train_diffusion(ConditionalUNet(cfg), text, images, ["a", "b"], settings, camera=poses.reshape(2, 16), progress=False)
     assert len(history) == 1
     with pytest.raises(ValueError, match=r"camera must be given exactly when the UNet has camera_dim \(camera_dim=16\)"):
@@ -375,12 +376,12 @@ def test_schedule_and_settings_validation_messages():
     with pytest.raises(ValueError, match=r"prediction must be one of \('epsilon', 'v_prediction'\), got 'x0'"):
         NoiseSchedule(prediction="x0")
     with pytest.raises(ValueError, match=r"DiffusionTrainSettings.prediction must be one of \('epsilon', 'v_prediction'\), got 'sample'"):
-        DiffusionTrainSettings(prediction="sample")
+        diffusion_settings(prediction="sample")
     with pytest.raises(ValueError, match=r"steps must be an integer in \[1, 1000\], got 0"):
         ddim_timesteps(0)
     with pytest.raises(ValueError, match=r"DiffusionTrainSettings.p_uncond must be in \[0, 1\], got 1.5"):
-        DiffusionTrainSettings(p_uncond=1.5)
+        diffusion_settings(p_uncond=1.5)
     with pytest.raises(ValueError, match="DiffusionTrainSettings.steps must be a positive integer, got 0"):
-        DiffusionTrainSettings(steps=0)
+        diffusion_settings(steps=0)
     with pytest.raises(ValueError, match="guidance_scale must be 1 without an unconditional input, got 7.5"):
         ddim_sample(ConditionalUNet(TINY), (1, 3, 16, 16), Condition(torch.zeros(1, 2, 8)), None, 7.5, steps=2)

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from orientdream_settings import DECOUPLED, SDS, decoupled_settings, sds_settings, unet_config
+
 from semstruct.methods.orientdream.diffusion import NoiseSchedule, guided_eps, make_condition
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding, view_suffix
 from semstruct.methods.orientdream.text_to_3d import (
@@ -21,7 +23,7 @@ from semstruct.methods.orientdream.text_to_3d import (
     sample_cameras,
     text_guidance,
 )
-from semstruct.methods.orientdream.unet import ConditionalUNet, UNetConfig
+from semstruct.methods.orientdream.unet import ConditionalUNet
 from semstruct.nn.object_field import ObjectField, ObjectFieldConfig, render_views
 from semstruct.nn.text_encoder import CaptionTokenizer, TextEncoder
 from semstruct.render.raycast import default_intrinsics
@@ -139,7 +141,7 @@ def prior():
     torch.manual_seed(0)
     encoder = TextEncoder(tokenizer, dim=16, layers=1, heads=2).eval()
     config = dict(channels=(8, 16), attention_levels=(1,), context_dim=16, heads=2, groups=4)
-    unet, camera_unet = ConditionalUNet(UNetConfig(**config)), ConditionalUNet(UNetConfig(**config, camera_dim=16))
+    unet, camera_unet = ConditionalUNet(unet_config(**config)), ConditionalUNet(unet_config(**config, camera_dim=16))
     with torch.no_grad():  # away from the zero initialisation, so that every input matters
         for p in [*unet.parameters(), *camera_unet.parameters()]:
             p.normal_(0.0, 0.2)
@@ -201,7 +203,7 @@ def test_camera_guidance_feeds_the_flattened_pose(prior):
 def test_sds_with_a_perfect_model_leaves_the_field_unchanged():
     field = ObjectField(FIELD)
     before = [p.detach().clone() for p in field.parameters()]
-    history = optimize_sds(field, OracleGuidance(), RANGES, SDSSettings(iterations=5, **COMMON), progress=False)
+    history = optimize_sds(field, OracleGuidance(), RANGES, sds_settings(iterations=5, **COMMON), progress=False)
     assert (history.grad_norm == 0).all() and (history.loss == 0).all()
     for a, b in zip(before, field.parameters()):
         assert torch.equal(a, b)
@@ -211,7 +213,7 @@ def test_sds_pulls_the_rendering_towards_the_prior_image():
     field, target = ObjectField(FIELD), disc_target()
     before = rendering_mse(field, target)
     guidance = TargetGuidance(target)
-    history = optimize_sds(field, guidance, RANGES, SDSSettings(iterations=120, lr=3e-2, **COMMON), progress=False)
+    history = optimize_sds(field, guidance, RANGES, sds_settings(iterations=120, lr=3e-2, **COMMON), progress=False)
     assert rendering_mse(field, target) < before / 20
     assert guidance.calls == 120 and history.diffusion_evals.tolist() == list(range(1, 121))
     assert list(history.columns) == ["step", "loss", "grad_norm", "t_mean", "diffusion_evals", "nerf_updates", "seconds", "elapsed"]
@@ -226,7 +228,7 @@ def test_sds_is_deterministic_and_calls_back_every_step():
     runs = []
     for _ in range(2):
         field = ObjectField(FIELD)
-        history = optimize_sds(field, TargetGuidance(target), RANGES, SDSSettings(iterations=4, **COMMON), progress=False,
+        history = optimize_sds(field, TargetGuidance(target), RANGES, sds_settings(iterations=4, **COMMON), progress=False,
                                on_step=lambda step, f: seen.append((step, f)))
         runs.append((history.loss.tolist(), [p.detach().clone() for p in field.parameters()]))
     assert runs[0][0] == runs[1][0]
@@ -240,7 +242,7 @@ def test_sds_is_deterministic_and_calls_back_every_step():
 def test_decoupled_pulls_the_rendering_towards_the_prior_image():
     field, target = ObjectField(FIELD), disc_target()
     before = rendering_mse(field, target)
-    settings = DecoupledSettings(iterations=40, nerf_steps_per_eval=4, lr=3e-2, step_start=1.0, step_end=1.0, **COMMON)
+    settings = decoupled_settings(iterations=40, nerf_steps_per_eval=4, lr=3e-2, step_start=1.0, step_end=1.0, **COMMON)
     history = optimize_decoupled(field, TargetGuidance(target), RANGES, settings, progress=False)
     assert rendering_mse(field, target) < before / 20
     assert history.loss_last.iloc[-5:].mean() < history.loss.iloc[:5].mean() / 10
@@ -250,7 +252,7 @@ def test_decoupled_default_schedule_converges_through_noisy_ddim_targets():
     # Late in the default schedule t − step ≥ 0 for many views, so targets are x_{t−step} (noisy), not x̂_0.
     field, target = ObjectField(FIELD), disc_target()
     before = rendering_mse(field, target)
-    settings = DecoupledSettings(iterations=60, lr=3e-2, **COMMON)
+    settings = decoupled_settings(iterations=60, lr=3e-2, **COMMON)
     history = optimize_decoupled(field, TargetGuidance(target), RANGES, settings, progress=False)
     assert (history.t_mean > history.step_size).iloc[-20:].any()
     assert rendering_mse(field, target) < before / 10
@@ -260,7 +262,7 @@ def test_decoupled_makes_nerf_steps_per_eval_updates_per_diffusion_evaluation():
     field, guidance = ObjectField(FIELD), TargetGuidance(disc_target())
     backward_passes = []
     field.albedo_net[-1].bias.register_hook(lambda grad: backward_passes.append(1))
-    settings = DecoupledSettings(iterations=6, nerf_steps_per_eval=3, **COMMON)
+    settings = decoupled_settings(iterations=6, nerf_steps_per_eval=3, **COMMON)
     history = optimize_decoupled(field, guidance, RANGES, settings, progress=False)
     assert guidance.calls == 6 and len(backward_passes) == 18
     assert history.diffusion_evals.tolist() == [1, 2, 3, 4, 5, 6]
@@ -272,7 +274,7 @@ def test_decoupled_makes_nerf_steps_per_eval_updates_per_diffusion_evaluation():
 
 @pytest.mark.parametrize("decay", ["linear", "cosine"])
 def test_decoupled_step_and_timestep_schedules_decay(decay):
-    settings = DecoupledSettings(iterations=11, nerf_steps_per_eval=1, step_start=0.8, step_end=0.2, decay=decay, **COMMON)
+    settings = decoupled_settings(iterations=11, nerf_steps_per_eval=1, step_start=0.8, step_end=0.2, decay=decay, **COMMON)
     steps = [settings.step_size(i, 1000) for i in range(11)]
     assert steps[0] == 800 and steps[-1] == 200 and all(a >= b for a, b in zip(steps, steps[1:]))
     if decay == "linear":
@@ -328,5 +330,6 @@ def test_anneal():
     ],
 )
 def test_settings_validation(cls, change, match):
+    sized = SDS if cls is SDSSettings else DECOUPLED
     with pytest.raises(ValueError, match=match):
-        cls(**change)
+        cls(**{**sized, **change})

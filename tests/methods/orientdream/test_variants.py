@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from semstruct.methods.orientdream.diffusion import DiffusionTrainSettings
-from semstruct.methods.orientdream.unet import UNetConfig
+from orientdream_settings import diffusion_settings, unet_config
+
 from semstruct.methods.orientdream.variants import (
     ENCODINGS,
     caption_vocabulary,
@@ -17,8 +17,8 @@ from semstruct.methods.orientdream.variants import (
 )
 from semstruct.render.object_views import orbit_pose
 
-TINY = UNetConfig(channels=(8, 16), attention_levels=(1,), context_dim=16, heads=2, groups=4)
-STEPS = DiffusionTrainSettings(steps=3, batch_size=4, seed=0)
+TINY = unet_config(channels=(8, 16), attention_levels=(1,), context_dim=16, heads=2, groups=4)
+STEPS = diffusion_settings(steps=3, batch_size=4, seed=0)
 
 
 pytestmark = [pytest.mark.trains, pytest.mark.usefixtures("one_torch_thread")]
@@ -54,7 +54,7 @@ def test_view_suffixes_follow_the_threestudio_buckets(data):
 def test_every_variant_starts_at_the_base_model_and_keeps_it_unchanged(base, data, encoding):
     images, captions, poses = data
     before = {k: v.clone() for k, v in base.unet.state_dict().items()}
-    zero = DiffusionTrainSettings(steps=1, batch_size=2, lr=1e-12, seed=0)  # a step too small to move any weight
+    zero = diffusion_settings(steps=1, batch_size=2, lr=1e-12, seed=0)  # a step too small to move any weight
     variant, _ = finetune_variant(base, encoding, images, captions, poses, zero, progress=False)
     assert variant.name == encoding and all(torch.equal(before[k], v) for k, v in base.unet.state_dict().items())
     x = torch.randn(2, 3, 8, 8)
@@ -73,7 +73,7 @@ def test_every_variant_starts_at_the_base_model_and_keeps_it_unchanged(base, dat
 
 def test_finetuned_orientation_makes_the_view_matter_and_survives_saving(base, data, tmp_path):
     images, captions, poses = data
-    variant, _ = finetune_variant(base, "quaternion_sine", images, captions, poses, DiffusionTrainSettings(steps=20, batch_size=4, lr=1e-2), progress=False)
+    variant, _ = finetune_variant(base, "quaternion_sine", images, captions, poses, diffusion_settings(steps=20, batch_size=4, lr=1e-2), progress=False)
     front, back = variant.conditions(["a red bunny"], poses[:1])[0], variant.conditions(["a red bunny"], poses[3:4])[0]
     assert not torch.allclose(front.context, back.context)
     path = save_diffusion_model(variant, tmp_path / "m.pt")

@@ -348,7 +348,7 @@ def tensor_to_images(x: torch.Tensor) -> np.ndarray:
     return arr.permute(0, 2, 3, 1).cpu().numpy()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DiffusionTrainSettings:
     """Settings of :func:`train_diffusion`.
 
@@ -374,16 +374,16 @@ class DiffusionTrainSettings:
         Seeds batches, timesteps, noise and caption dropout.
     """
 
-    steps: int = 2000
-    batch_size: int = 32
-    lr: float = 3e-4
-    p_uncond: float = 0.1
+    steps: int
+    batch_size: int
+    lr: float
+    p_uncond: float
     timesteps: int = 1000
     beta_schedule: str = "scaled_linear"
-    prediction: str = "epsilon"
+    prediction: str
     grad_clip: float | None = 1.0
     train_text_encoder: bool = True
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "timesteps"):

@@ -328,7 +328,7 @@ def _check_common(settings, cls: str) -> None:
         raise ValueError(f"{cls}.background must be a grey level in [0, 1], got {settings.background!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SDSSettings:
     """Settings of :func:`optimize_sds` (threestudio's DreamFusion defaults where they apply).
 
@@ -360,23 +360,23 @@ class SDSSettings:
     constructors' default; our small priors are also usable at lower scales).
     """
 
-    iterations: int = 1000
-    batch: int = 4
-    lr: float = 1e-2
+    iterations: int
+    batch: int
+    lr: float
     adam_eps: float = 1e-15
     t_range: tuple[float, float] = (0.02, 0.98)
-    width: int = 32
-    height: int = 32
-    n_samples: int = 32
+    width: int
+    height: int
+    n_samples: int
     background: float = 1.0
     perturb: bool = True
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         _check_common(self, "SDSSettings")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DecoupledSettings:
     """Settings of :func:`optimize_decoupled` (§4.3.3); the shared ones as :class:`SDSSettings`.
 
@@ -399,22 +399,22 @@ class DecoupledSettings:
         Schedule of both (:func:`anneal`); "linear" is Fig. 4.4's "decay linearly".
     """
 
-    iterations: int = 250
-    nerf_steps_per_eval: int = 4
-    batch: int = 4
-    lr: float = 1e-2
+    iterations: int
+    nerf_steps_per_eval: int
+    batch: int
+    lr: float
     adam_eps: float = 1e-15
     t_range: tuple[float, float] = (0.02, 0.98)
     t_range_end: tuple[float, float] = (0.02, 0.5)
-    step_start: float = 1.0
-    step_end: float = 0.25
+    step_start: float
+    step_end: float
     decay: str = "linear"
-    width: int = 32
-    height: int = 32
-    n_samples: int = 32
+    width: int
+    height: int
+    n_samples: int
     background: float = 1.0
     perturb: bool = True
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         _check_common(self, "DecoupledSettings")

@@ -37,7 +37,7 @@ from semstruct.methods.orientdream.orientation_encoding import CameraEmbedding
 __all__ = ["UNetConfig", "ConditionalUNet", "timestep_embedding"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class UNetConfig:
     """Hyper-parameters of :class:`ConditionalUNet`.
 
@@ -69,12 +69,12 @@ class UNetConfig:
     """
 
     in_channels: int = 3
-    channels: tuple[int, ...] = (32, 48, 64)
+    channels: tuple[int, ...]
     res_blocks: int = 1
     attention_levels: tuple[int, ...] = (1, 2)
-    context_dim: int = 64
-    heads: int = 4
-    groups: int = 8
+    context_dim: int
+    heads: int
+    groups: int
     time_dim: int | None = None
     camera_dim: int | None = None
     dropout: float = 0.0
@@ -190,9 +190,9 @@ class ConditionalUNet(nn.Module):
     padded context tokens (:meth:`~semstruct.nn.text_encoder.TextEncoder.forward`).
     """
 
-    def __init__(self, config: UNetConfig | None = None) -> None:
+    def __init__(self, config: UNetConfig) -> None:
         super().__init__()
-        cfg = self.config = config if config is not None else UNetConfig()
+        cfg = self.config = config
         td, g, ch = cfg.time_embed_dim, cfg.groups, cfg.channels
         self.time_mlp = nn.Sequential(nn.Linear(ch[0], td), nn.SiLU(), nn.Linear(td, td))
         self.camera_embed = CameraEmbedding(td, cfg.camera_dim) if cfg.camera_dim is not None else None
