@@ -393,8 +393,11 @@ ch5_ea3d:
   sds_iterations: 100
   sds_guidance: 20.0
   sds_lr: 0.01
+  sds_batch: 2
+  sds_samples: 24
   clip_objects: 160
   clip_epochs: 8
+  clip_text_dim: 64
 
 # §7.2 Aligning automated metrics with human experts (notebooks/ch7_wireframes.ipynb)
 ch7_wireframes:

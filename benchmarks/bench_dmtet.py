@@ -35,7 +35,7 @@ def main() -> int:
     ]
     target_ms = float("nan")
     for resolution in RESOLUTIONS:
-        dmtet = DMTet(DMTetConfig(grid_resolution=resolution))
+        dmtet = DMTet(DMTetConfig(grid_resolution=resolution, seed=0))
         sphere_init(dmtet, 0.5, iterations=100)
         with torch.no_grad():
             sdf, offsets = dmtet.sdf_and_deformation()

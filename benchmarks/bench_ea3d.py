@@ -21,7 +21,7 @@ from results_file import publish
 
 from semstruct.methods.ea3d.distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
 from semstruct.methods.ea3d.evaluation import mask_cost
-from semstruct.methods.ea3d.masks import OccupancyNetwork
+from semstruct.methods.ea3d.masks import OccupancyConfig, OccupancyNetwork
 from semstruct.methods.ea3d.segmenter import PartSegmenter
 from semstruct.nn.dmtet import DMTetConfig
 from semstruct.render.object_views import orbit_pose
@@ -34,7 +34,7 @@ def main() -> int:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     K = default_intrinsics(SIZE, SIZE)
-    cost = mask_cost(OccupancyNetwork(), PartSegmenter(), SIZE, SAMPLES, repeats=5)
+    cost = mask_cost(OccupancyNetwork(OccupancyConfig(seed=0)), PartSegmenter(), SIZE, SAMPLES, repeats=5)
     occ_flops, seg_flops = (cost.loc[row, "GFLOPs per view"] * 1e9 for row in ("occupancy network", "segmenter"))
     occ_ms, seg_ms = cost["ms per view"]
 
@@ -42,7 +42,7 @@ def main() -> int:
     dmtets = [init_dmtet(box, DMTetConfig(grid_resolution=24, seed=k), "mask", iterations=50)[0] for k in range(2)]
     poses = np.stack([orbit_pose(a, 20.0) for a in np.linspace(0, 360, 8, endpoint=False)])
     targets = DistillTargets(poses, K, torch.rand(8, 3, SIZE, SIZE), torch.rand(2, 8, SIZE, SIZE))
-    history = distill_dmtets(dmtets, targets, DistillSettings(iterations=6, views_per_step=4), progress=False)
+    history = distill_dmtets(dmtets, targets, DistillSettings(iterations=6, views_per_step=4, seed=0), progress=False)
     distill_ms = 1e3 * float(np.median(np.diff(history["elapsed"].to_numpy())))
 
     lines = [

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from ea3d_settings import dmtet_config
+
 from semstruct.nn.dmtet import (
     DMTet,
     DMTetConfig,
@@ -153,7 +155,7 @@ def test_marching_validation(args, message):
 
 
 def test_dmtet_networks_deformation_bound_and_gradients():
-    cfg = DMTetConfig(grid_resolution=8, hidden_dim=16, frequencies=3, deform_scale=0.4)
+    cfg = dmtet_config(grid_resolution=8, hidden_dim=16, frequencies=3, deform_scale=0.4)
     dmtet = DMTet(cfg)
     assert dmtet.grid_vertices.shape == (9**3, 3) and dmtet.cell_size == pytest.approx(0.25)
     sdf, offsets = dmtet.sdf_and_deformation()
@@ -173,8 +175,8 @@ def test_dmtet_networks_deformation_bound_and_gradients():
 
 
 def test_same_seed_same_networks_and_albedo_range():
-    a, b = DMTet(DMTetConfig(grid_resolution=4, seed=3)), DMTet(DMTetConfig(grid_resolution=4, seed=3))
-    c = DMTet(DMTetConfig(grid_resolution=4, seed=4))
+    a, b = DMTet(dmtet_config(grid_resolution=4, seed=3)), DMTet(dmtet_config(grid_resolution=4, seed=3))
+    c = DMTet(dmtet_config(grid_resolution=4, seed=4))
     points = torch.rand(50, 3) * 2 - 1
     torch.testing.assert_close(a.albedo(points), b.albedo(points))
     torch.testing.assert_close(a.sdf_and_deformation()[0], b.sdf_and_deformation()[0])
@@ -200,7 +202,7 @@ def test_occupancy_sdf_against_brute_force():
 
 
 def test_fit_sdf_to_box_mask_recovers_the_box():
-    dmtet = DMTet(DMTetConfig(grid_resolution=16))
+    dmtet = DMTet(dmtet_config(grid_resolution=16))
     lo, hi = torch.tensor([-0.4, -0.2, -0.3]), torch.tensor([0.3, 0.5, 0.35])
     occupied = ((dmtet.grid_vertices >= lo) & (dmtet.grid_vertices <= hi)).all(dim=1)
     losses = fit_sdf_to_occupancy(dmtet, occupied, iterations=200)
@@ -214,7 +216,7 @@ def test_fit_sdf_to_box_mask_recovers_the_box():
 
 
 def test_sphere_init_gives_the_sphere():
-    dmtet = DMTet(DMTetConfig(grid_resolution=16))
+    dmtet = DMTet(dmtet_config(grid_resolution=16))
     losses = sphere_init(dmtet, radius=0.5, iterations=200)
     assert losses[-1] < losses[0] / 20
     verts, faces = dmtet.mesh()
@@ -223,7 +225,7 @@ def test_sphere_init_gives_the_sphere():
 
 
 def test_fit_validation():
-    dmtet = DMTet(DMTetConfig(grid_resolution=2))
+    dmtet = DMTet(dmtet_config(grid_resolution=2))
     with pytest.raises(ValueError, match=r"occupied must be a bool tensor of shape \(27,\), got torch.float32 \(27,\)"):
         fit_sdf_to_occupancy(dmtet, torch.zeros(27))
     with pytest.raises(ValueError, match="occupied must mark some but not all of the 27 vertices, got 27 occupied"):
@@ -247,7 +249,7 @@ def test_fit_validation():
 ])
 def test_config_validation(field, value, message):
     with pytest.raises(ValueError, match=message):
-        DMTetConfig(**{field: value})
+        dmtet_config(**{field: value})
 
 
 def test_mesh_to_trimesh_colours():

@@ -1,13 +1,23 @@
-"""Chapter 5 EA3D: the parameter schema of ``notebooks/ch5_ea3d.ipynb``."""
+"""Chapter 5 EA3D: the parameter schema of ``notebooks/ch5_ea3d.ipynb`` and the builders of its settings."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
 from semstruct.chapters.schema import ChapterParams, ExistingFile
 from semstruct.data.synth.composite_objects import parse_composite_spec
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from semstruct.methods.ea3d.distill import DistillSettings
+    from semstruct.methods.ea3d.masks import OccupancyConfig, OccupancySettings
+    from semstruct.methods.ea3d.object_field_fit import FieldFitSettings
+    from semstruct.methods.orientdream.text_to_3d import SDSSettings
+    from semstruct.nn.contrastive_clip import ClipConfig
+    from semstruct.nn.dmtet import DMTetConfig
 
 
 SCENE_PATTERN = r"^(leaf|bunny|pear):[a-z]+(\+[a-z]+)?$"
@@ -53,8 +63,11 @@ class Ch5Ea3dParams(ChapterParams):
     sds_iterations: int = Field(100, ge=1, description="SDS steps of every content edit and baseline")
     sds_guidance: float = Field(20.0, gt=0.0)
     sds_lr: float = Field(0.01, gt=0.0)
+    sds_batch: int = Field(2, ge=1, description="views rendered per SDS step")
+    sds_samples: int = Field(24, ge=4, description="samples per ray of the SDS renders")
     clip_objects: int = Field(160, ge=4, description="composites the in-domain CLIP trains on")
     clip_epochs: int = Field(8, ge=1)
+    clip_text_dim: int = Field(64, ge=8, description="width of the in-domain CLIP's text tower")
 
     @field_validator("scenes")
     @classmethod
@@ -62,3 +75,101 @@ class Ch5Ea3dParams(ChapterParams):
         for spec in value:
             parse_composite_spec(spec)
         return value
+
+
+# Builders: the one place where a Chapter 5 parameter becomes a setting of the library.
+# The library's settings classes carry no default for these fields. The method imports
+# sit inside the builders so that validating parameters (config, the CLIs) loads no torch.
+
+
+def field_fit_settings(params: Ch5Ea3dParams) -> FieldFitSettings:
+    """The initial NeRF fit: ``nerf_iterations`` steps of ``nerf_rays`` rays; samples, lr and seed keep the library's."""
+    from semstruct.methods.ea3d.object_field_fit import FieldFitSettings
+
+    return FieldFitSettings(iterations=params.nerf_iterations, rays_per_step=params.nerf_rays)
+
+
+def occupancy_settings(params: Ch5Ea3dParams) -> OccupancySettings:
+    """Eq. (5.9)'s occupancy fit: ``occupancy_iterations`` steps of ``occupancy_rays`` rays, ``occupancy_samples`` per ray,
+    L_global weighted by ``global_weight``."""
+    from semstruct.methods.ea3d.masks import OccupancySettings
+
+    return OccupancySettings(
+        iterations=params.occupancy_iterations,
+        rays_per_step=params.occupancy_rays,
+        n_samples=params.occupancy_samples,
+        global_weight=params.global_weight,
+    )
+
+
+def occupancy_config(params: Ch5Ea3dParams) -> OccupancyConfig:
+    """The occupancy networks, seeded by ``seed``; the architecture keeps the library's."""
+    from semstruct.methods.ea3d.masks import OccupancyConfig
+
+    return OccupancyConfig(seed=params.seed)
+
+
+def dmtet_config(params: Ch5Ea3dParams) -> DMTetConfig:
+    """The dual DMTets: a ``dmtet_resolution`` grid, seeded by ``seed``."""
+    from semstruct.nn.dmtet import DMTetConfig
+
+    return DMTetConfig(grid_resolution=params.dmtet_resolution, seed=params.seed)
+
+
+def distill_settings(params: Ch5Ea3dParams) -> DistillSettings:
+    """The DMTet distillation: ``distill_iterations`` steps of ``distill_views`` views, ``seed``."""
+    from semstruct.methods.ea3d.distill import DistillSettings
+
+    return DistillSettings(iterations=params.distill_iterations, views_per_step=params.distill_views, seed=params.seed)
+
+
+def clip_config(params: Ch5Ea3dParams) -> ClipConfig:
+    """The in-domain CLIP of the edit scores: a ``clip_text_dim`` text tower, ``clip_epochs``, ``seed``."""
+    from semstruct.nn.contrastive_clip import ClipConfig
+
+    return ClipConfig(text_dim=params.clip_text_dim, epochs=params.clip_epochs, seed=params.seed)
+
+
+def sds_settings(params: Ch5Ea3dParams, prior_size: int) -> SDSSettings:
+    """SDS of the content edits and baselines: ``sds_iterations`` steps of ``sds_batch`` views at ``sds_lr``,
+    ``sds_samples`` per ray, renders ``prior_size`` square (the size Chapter 4's prior was trained at), ``seed``."""
+    from semstruct.methods.orientdream.text_to_3d import SDSSettings
+
+    return SDSSettings(
+        iterations=params.sds_iterations,
+        batch=params.sds_batch,
+        lr=params.sds_lr,
+        width=prior_size,
+        height=prior_size,
+        n_samples=params.sds_samples,
+        seed=params.seed,
+    )
+
+
+def composite_views(
+    params: Ch5Ea3dParams, n_objects: int, n_views: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, list[list[str]], list[str]]:
+    """Views (``view_size`` square) of composites cycling through every (support, item) pair, every fourth leaf with a
+    second item: ``(images, part ids, part nouns per view, caption per view)``."""
+    import numpy as np
+
+    from semstruct.data.synth.composite_objects import SUPPORT_ITEMS, make_composite, render_composite_views
+    from semstruct.render.object_views import sample_orbit
+    from semstruct.render.raycast import default_intrinsics
+
+    pairs = [(support, item) for support, items in SUPPORT_ITEMS.items() for item in items]
+    K = default_intrinsics(params.view_size, params.view_size)
+    images, parts, nouns, captions = [], [], [], []
+    for i in range(n_objects):
+        support, item = pairs[i % len(pairs)]
+        items = [item]
+        if support == "leaf" and i % 4 == 0:
+            items.append(str(rng.choice([x for x in SUPPORT_ITEMS["leaf"] if x != item])))
+        c = make_composite(support, items, rng)
+        poses, _, _ = sample_orbit(rng, n_views)
+        im, pid = render_composite_views(c.obj, poses, K, params.view_size, params.view_size)
+        images.append(im)
+        parts.append(pid)
+        nouns += [c.obj.part_names] * n_views
+        captions += [c.caption] * n_views
+    return np.concatenate(images), np.concatenate(parts), nouns, captions

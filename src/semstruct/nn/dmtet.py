@@ -203,7 +203,7 @@ def marching_tetrahedra(vertices: torch.Tensor, tets: torch.Tensor, sdf: torch.T
     return verts, faces[local.reshape(-1, 3)[:, 0] >= 0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DMTetConfig:
     """Hyper-parameters of :class:`DMTet`.
 
@@ -229,12 +229,12 @@ class DMTetConfig:
         Seeds the initialisation (the global RNG is left as it was).
     """
 
-    grid_resolution: int = 24
+    grid_resolution: int
     bound: float = 1.0
     hidden_dim: int = 64
     frequencies: int = 6
     deform_scale: float = 0.5
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("grid_resolution", "hidden_dim"):
@@ -272,7 +272,7 @@ class DMTet(nn.Module):
         ``h = 2 · bound / grid_resolution``.
     """
 
-    def __init__(self, config: DMTetConfig = DMTetConfig()) -> None:
+    def __init__(self, config: DMTetConfig) -> None:
         super().__init__()
         self.config = cfg = config
         grid = cube_tet_grid(cfg.grid_resolution, cfg.bound)

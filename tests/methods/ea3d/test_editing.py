@@ -3,6 +3,8 @@ import pytest
 import torch
 import trimesh
 
+from ea3d_settings import dmtet_config
+
 from semstruct.methods.ea3d.distill import init_dmtet
 from semstruct.methods.ea3d.editing import (
     PartMesh,
@@ -14,7 +16,6 @@ from semstruct.methods.ea3d.editing import (
     similarity,
     transform_points,
 )
-from semstruct.nn.dmtet import DMTetConfig
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 
@@ -63,7 +64,7 @@ def test_a_part_moved_in_front_occludes_the_rest_eq_5_17():
 
 def test_part_frame_and_replacement_map_one_box_onto_another():
     box = lambda x: ((x - torch.tensor([0.2, 0.0, 0.1])).abs() < 0.3).all(dim=-1).float()  # noqa: E731
-    dmtet, _ = init_dmtet(None, DMTetConfig(grid_resolution=20), "sphere", iterations=1)
+    dmtet, _ = init_dmtet(None, dmtet_config(grid_resolution=20), "sphere", iterations=1)
     centre, scale = part_frame(box, dmtet)
     assert np.allclose(centre, [0.2, 0.0, 0.1], atol=dmtet.cell_size)
     assert scale == pytest.approx(0.3, abs=dmtet.cell_size)

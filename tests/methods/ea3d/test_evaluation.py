@@ -3,6 +3,8 @@ import pytest
 import torch
 import trimesh
 
+from ea3d_settings import occupancy_config
+
 from semstruct.data.synth.objects import make_object
 from semstruct.methods.ea3d.evaluation import (
     cross_view_consistency,
@@ -13,7 +15,7 @@ from semstruct.methods.ea3d.evaluation import (
     up_clip,
     winding_numbers,
 )
-from semstruct.methods.ea3d.masks import OccupancyConfig, OccupancyNetwork
+from semstruct.methods.ea3d.masks import OccupancyNetwork
 from semstruct.methods.ea3d.segmenter import PartSegmenter, segment
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import cast_pixels, default_intrinsics
@@ -92,7 +94,7 @@ def test_cross_view_consistency_is_one_for_true_part_masks_and_lower_for_noisy_o
 
 
 def test_mask_cost_counts_the_networks_matrix_products_per_sample():
-    config = OccupancyConfig(levels=4, features=2, hidden_dim=16)
+    config = occupancy_config(levels=4, features=2, hidden_dim=16)
     net = OccupancyNetwork(config)
     size, samples = 8, 5
     cost = mask_cost(net, PartSegmenter(), size, samples, repeats=1)

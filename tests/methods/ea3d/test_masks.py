@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 import torch
 
+from ea3d_settings import occupancy_config, occupancy_settings
+
 from semstruct.methods.ea3d.masks import (
     MaskViews,
-    OccupancyConfig,
     OccupancyNetwork,
-    OccupancySettings,
     expected_depth,
     fit_occupancy_fields,
     max_along_ray,
@@ -66,7 +66,7 @@ def test_nerf_occupancy_is_clamped_alpha():
 
 
 def test_max_along_ray_takes_the_maximum_and_its_gradient_goes_to_the_argmax_sample():
-    net = OccupancyNetwork(OccupancyConfig(seed=3))
+    net = OccupancyNetwork(occupancy_config(seed=3))
     origins = torch.tensor([[0.0, -2.0, 0.0]])
     dirs = torch.tensor([[0.0, 1.0, 0.0]])
     samples = ray_samples(origins, dirs, torch.tensor([1.0]), torch.tensor([3.0]), 16)
@@ -123,7 +123,8 @@ def test_fit_occupancy_fields_separates_a_prompted_half_of_the_ball():
     hit = (o + t[..., None] * d)[..., 0] > 0
     s = (hit.reshape(8, 24, 24).numpy() & views.object_mask)[None]
     nets, history = fit_occupancy_fields(
-        field, MaskViews(poses, K, s, views.object_mask), OccupancySettings(iterations=150, rays_per_step=512, n_samples=24), progress=False
+        field, MaskViews(poses, K, s, views.object_mask), occupancy_settings(iterations=150, rays_per_step=512, n_samples=24), occupancy_config(),
+        progress=False
     )
     assert len(nets) == 2
     assert history["local"].iloc[-10:].mean() < 0.5 * history["local"].iloc[:10].mean()
@@ -142,8 +143,8 @@ def test_fit_occupancy_fields_separates_a_prompted_half_of_the_ball():
 def test_fit_occupancy_fields_checks_its_inputs():
     K = default_intrinsics(8, 8)
     with pytest.raises(ValueError, match="object_mask"):
-        fit_occupancy_fields(BallField(), MaskViews(_ring(2), K, np.zeros((1, 2, 8, 8), bool), np.zeros((2, 8, 7), bool)))
+        fit_occupancy_fields(BallField(), MaskViews(_ring(2), K, np.zeros((1, 2, 8, 8), bool), np.zeros((2, 8, 7), bool)), occupancy_settings(), occupancy_config())
     with pytest.raises(ValueError, match="iterations"):
-        OccupancySettings(iterations=0)
+        occupancy_settings(iterations=0)
     with pytest.raises(ValueError, match="finest_resolution"):
-        OccupancyConfig(base_resolution=16, finest_resolution=8)
+        occupancy_config(base_resolution=16, finest_resolution=8)

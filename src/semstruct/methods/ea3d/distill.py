@@ -109,7 +109,7 @@ def render_dmtet(dmtet: DMTet, poses, K, width: int, height: int, *, background=
     return rasterize(verts, faces, dmtet.albedo(verts), poses, K, width, height, sigma=sigma, background=background)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DistillSettings:
     """Settings of :func:`distill_dmtets`.
 
@@ -131,13 +131,13 @@ class DistillSettings:
     seed : int
     """
 
-    iterations: int = 200
-    views_per_step: int = 4
+    iterations: int
+    views_per_step: int
     lr: float = 1e-3
     albedo_lr: float = 1e-2
     albedo_warmup: int = 30
     sigma: float = DEFAULT_SIGMA
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("iterations", "views_per_step"):
@@ -152,7 +152,7 @@ class DistillSettings:
                 raise ValueError(f"DistillSettings.{name} must be a positive number, got {value!r}")
 
 
-def distill_dmtets(dmtets, targets: DistillTargets, settings: DistillSettings = DistillSettings(), *, progress: bool = True) -> pd.DataFrame:
+def distill_dmtets(dmtets, targets: DistillTargets, settings: DistillSettings, *, progress: bool = True) -> pd.DataFrame:
     """Optimise ``dmtets`` (one per network of ``targets``, same order) in place with ``L_d`` of Eqs. (5.15)–(5.16).
 
     Each step draws ``views_per_step`` views and adds, for every DMTet ``k``, the mean

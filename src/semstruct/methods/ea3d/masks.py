@@ -112,7 +112,7 @@ def nerf_occupancy(sigma: torch.Tensor, delta) -> torch.Tensor:
 # --------------------------------------------------------------------------- occupancy networks
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OccupancyConfig:
     """Size of an :class:`OccupancyNetwork`: a hash grid over ``[−1, 1]³`` and a one-hidden-layer MLP."""
 
@@ -122,7 +122,7 @@ class OccupancyConfig:
     base_resolution: int = 8
     finest_resolution: int = 48
     hidden_dim: int = 32
-    seed: int = 0
+    seed: int
 
     def __post_init__(self) -> None:
         for name in ("levels", "features", "log2_table", "base_resolution", "finest_resolution", "hidden_dim"):
@@ -136,7 +136,7 @@ class OccupancyConfig:
 class OccupancyNetwork(nn.Module):
     """``O(x) ∈ (0, 1)`` for points ``(N, 3)`` in ``[−1, 1]³``: hash features → MLP → sigmoid (§5.3.1)."""
 
-    def __init__(self, config: OccupancyConfig = OccupancyConfig()) -> None:
+    def __init__(self, config: OccupancyConfig) -> None:
         super().__init__()
         self.config = config
         state = torch.random.get_rng_state()
@@ -212,7 +212,7 @@ class MaskViews(NamedTuple):
     """(N, H, W) bool, the NeRF's ``M`` (Eq. 5.4)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OccupancySettings:
     """Settings of :func:`fit_occupancy_fields`.
 
@@ -226,11 +226,11 @@ class OccupancySettings:
     seed : int
     """
 
-    iterations: int = 400
-    rays_per_step: int = 1024
-    n_samples: int = 32
+    iterations: int
+    rays_per_step: int
+    n_samples: int
     lr: float = 1e-2
-    global_weight: float = 1.0
+    global_weight: float
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -258,8 +258,8 @@ def _check_mask_views(views: MaskViews) -> tuple[int, int, int, int]:
 def fit_occupancy_fields(
     field,
     views: MaskViews,
-    settings: OccupancySettings = OccupancySettings(),
-    config: OccupancyConfig = OccupancyConfig(),
+    settings: OccupancySettings,
+    config: OccupancyConfig,
     *,
     progress: bool = True,
 ) -> tuple[list[OccupancyNetwork], pd.DataFrame]:

@@ -29,7 +29,7 @@ from semstruct.nn.object_field import ObjectField, ray_box, render_rays, view_ra
 __all__ = ["FieldFitSettings", "fit_field_to_views", "view_psnr"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FieldFitSettings:
     """Settings of :func:`fit_field_to_views`.
 
@@ -47,8 +47,8 @@ class FieldFitSettings:
     seed : int
     """
 
-    iterations: int = 600
-    rays_per_step: int = 1024
+    iterations: int
+    rays_per_step: int
     n_samples: int = 32
     lr: float = 1e-2
     background: float = 1.0
@@ -78,7 +78,7 @@ def fit_field_to_views(
     images: np.ndarray,
     poses: np.ndarray,
     K: np.ndarray,
-    settings: FieldFitSettings = FieldFitSettings(),
+    settings: FieldFitSettings,
     *,
     alphas: np.ndarray | None = None,
     progress: bool = True,

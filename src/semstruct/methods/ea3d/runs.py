@@ -140,7 +140,7 @@ def _fit_object(obj: ProceduralObject, K, size: int, n_views: int, settings: Fie
 
 
 def prepare_scene(
-    spec: str, seed: int, *, size: int = 64, train_views: int = 32, fit: FieldFitSettings = FieldFitSettings(), depth_threshold: float = 1.0,
+    spec: str, seed: int, *, size: int = 64, train_views: int = 32, fit: FieldFitSettings, depth_threshold: float = 1.0,
     depth_eps: float = 0.5, progress: bool = True,
 ) -> Scene:
     """Build the composite of ``spec`` from ``seed``, render ``train_views`` random orbit views at ``size`` px and fit the initial NeRF."""
@@ -210,7 +210,7 @@ def grid_points(n: int = _GRID) -> np.ndarray:
 
 def localize(
     scene: Scene, segmenter, grounder, *, prompt: str = "text", resolution: int | None = None, n_views: int = 16,
-    settings: OccupancySettings = OccupancySettings(), config: OccupancyConfig = OccupancyConfig(), depth_threshold: float = 1.0,
+    settings: OccupancySettings, config: OccupancyConfig, depth_threshold: float = 1.0,
     depth_eps: float = 0.5, seed: int = 0, progress: bool = True,
 ) -> Localization:
     """§5.3.1 on ``scene``: segment ``n_views`` NeRF views, fit the occupancy fields, score both on the held-out ring."""
@@ -269,7 +269,7 @@ def render_parts(parts, poses, K, size: int, transforms=None) -> np.ndarray:
 
 
 def decompose(
-    scene: Scene, loc: Localization, *, init: str = "mask", config: DMTetConfig = DMTetConfig(), settings: DistillSettings = DistillSettings(),
+    scene: Scene, loc: Localization, *, init: str = "mask", config: DMTetConfig, settings: DistillSettings,
     threshold: float = 0.5, init_iterations: int = 300, progress: bool = True,
 ) -> Decomposition:
     """§5.3.2: one DMTet per occupancy network of ``loc``, initialised by ``init``, distilled from the NeRF on ``loc``'s views."""
@@ -309,8 +309,8 @@ def mask_threshold(network, config: DMTetConfig, threshold: float) -> float:
 
 
 def replacement_dmtet(
-    obj: ProceduralObject, seed: int, *, size: int = 64, train_views: int = 32, fit: FieldFitSettings = FieldFitSettings(),
-    config: DMTetConfig = DMTetConfig(), settings: DistillSettings = DistillSettings(), depth_threshold: float = 1.0, depth_eps: float = 0.5,
+    obj: ProceduralObject, seed: int, *, size: int = 64, train_views: int = 32, fit: FieldFitSettings,
+    config: DMTetConfig, settings: DistillSettings, depth_threshold: float = 1.0, depth_eps: float = 0.5,
     init_iterations: int = 300, progress: bool = True,
 ) -> tuple[DMTet, float]:
     """A DMTet of a whole new object (the replacement of §5.3.3): NeRF fitted to its views, DMTet initialised from the NeRF's occupancy and distilled from its renders.
