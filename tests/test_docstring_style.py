@@ -17,29 +17,6 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "semstruct"
 
 GOOGLE_HEADER = re.compile(r"^[ \t]*(Args|Arguments|Returns|Raises|Attributes|Yields|Example|Examples):[ \t]*$", re.MULTILINE)
 
-#: Modules that still hold Google-style sections, relative to ``src/semstruct``. They are
-#: edited elsewhere at the moment and follow once converted; delete a line when its module
-#: is (``test_skip_list_is_current`` fails on a line whose module no longer needs it).
-NOT_YET_CONVERTED = {
-    "methods/cuts/agreement.py",
-    "methods/cuts/clip_sampling.py",
-    "methods/cuts/dataset.py",
-    "methods/cuts/features.py",
-    "methods/cuts/plots.py",
-    "methods/cuts/scoring.py",
-    "methods/cuts/suggestion.py",
-    "methods/cuts/table.py",
-    "methods/ominiplane/evaluation.py",
-    "methods/ominiplane/model.py",
-    "methods/uniplane/comparison.py",
-    "methods/uniplane/feature_volume.py",
-    "methods/uniplane/loss.py",
-    "methods/uniplane/network.py",
-    "methods/uniplane/texture.py",
-    "methods/uniplane/tracking.py",
-    "methods/uniplane/training.py",
-}
-
 MODULES = sorted(p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py"))
 
 
@@ -61,20 +38,13 @@ def google_sections(path: Path) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("module", [m for m in MODULES if m not in NOT_YET_CONVERTED])
+@pytest.mark.parametrize("module", MODULES)
 def test_docstrings_are_numpydoc(module):
     found = google_sections(SRC / module)
     assert not found, (
         f"src/semstruct/{module} has Google-style docstring sections (write numpydoc: "
         f"'Parameters' over '----------', 'name : type', the description indented by 4): {', '.join(found)}"
     )
-
-
-@pytest.mark.parametrize("module", sorted(NOT_YET_CONVERTED))
-def test_skip_list_is_current(module):
-    path = SRC / module
-    assert path.is_file(), f"{module} is in NOT_YET_CONVERTED but no longer exists: delete its line"
-    assert google_sections(path), f"{module} is numpydoc now: delete its line from NOT_YET_CONVERTED"
 
 
 def test_the_check_finds_a_google_section(tmp_path):

@@ -36,10 +36,14 @@ Boundary = tuple[int, ...]
 class Agreement:
     """How often positives beat negatives on ground-truth suitability.
 
-    Attributes:
-        rate: fraction of pairs where the positive is more suitable (ties count one half).
-        n_pairs: number of pairs.
-        p_value: one-sided binomial test of the wins (ties dropped) against chance (0.5).
+    Attributes
+    ----------
+    rate : float
+        fraction of pairs where the positive is more suitable (ties count one half).
+    n_pairs : int
+        number of pairs.
+    p_value : float
+        one-sided binomial test of the wins (ties dropped) against chance (0.5).
     """
 
     rate: float

@@ -94,19 +94,31 @@ def sample_clips(
     the video whose start and window end are both at least ``min_distance_s`` seconds
     from every cut, and that contain no cut; label 0. Fewer are returned when fewer exist.
 
-    Args:
-        n_frames: length of the video in frames.
-        cuts: ``(K,)`` frame indices where shots start (as from ``detect_cuts``).
-        fps: frame rate of the video.
-        rng: source of randomness for the negatives.
-        n_negative: number of negatives wanted.
-        min_distance_s: minimum distance of negative boundaries to cuts, in seconds (§6.4.1
-            uses the clip length).
-        task: "start" or "end".
-        seconds: clip length.
-        soft: add soft-labelled near-cut positives.
+    Parameters
+    ----------
+    n_frames : int
+        length of the video in frames.
+    cuts : np.ndarray
+        ``(K,)`` frame indices where shots start (as from ``detect_cuts``).
+    fps : float
+        frame rate of the video.
+    rng : np.random.Generator
+        source of randomness for the negatives.
+    n_negative : int
+        number of negatives wanted.
+    min_distance_s : float, optional
+        minimum distance of negative boundaries to cuts, in seconds (§6.4.1
+        uses the clip length).
+    task : str, optional
+        "start" or "end".
+    seconds : float, optional
+        clip length.
+    soft : bool, optional
+        add soft-labelled near-cut positives.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(starts (M,) int64, labels (M,) float64)``, positives first, in cut order.
     """
     if task not in ("start", "end"):

@@ -50,14 +50,22 @@ THREE_WAY_CLASSES = ("none", "start", "end")
 class CutVideo:
     """A decoded video with everything the cut model needs.
 
-    Attributes:
-        name: identifier (file stem).
-        frames: ``(T, H, W, 3) uint8`` RGB frames as decoded from the mp4.
-        fps: frame rate.
-        flow: ``(T, H, W, 2) float32`` optical flow (:func:`optical_flow`).
-        labels: ``(T, H, W) int64`` per-pixel labels in the 81-class COCO space.
-        cuts: ``(K,) int64`` cuts detected by PySceneDetect (shot starts, excluding 0).
-        true_cuts: ``(K',) int64`` planted cuts, when known (else empty).
+    Attributes
+    ----------
+    name : str
+        identifier (file stem).
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8`` RGB frames as decoded from the mp4.
+    fps : float
+        frame rate.
+    flow : np.ndarray
+        ``(T, H, W, 2) float32`` optical flow (:func:`optical_flow`).
+    labels : np.ndarray
+        ``(T, H, W) int64`` per-pixel labels in the 81-class COCO space.
+    cuts : np.ndarray
+        ``(K,) int64`` cuts detected by PySceneDetect (shot starts, excluding 0).
+    true_cuts : np.ndarray
+        ``(K',) int64`` planted cuts, when known (else empty).
     """
 
     name: str

@@ -215,16 +215,24 @@ def clip_tensor(
 ) -> dict[str, torch.Tensor]:
     """The selected modalities of one clip, at the frames ``indices`` (§6.4.1, Fig. 6.2).
 
-    Args:
-        frames: ``(T, H, W, 3) uint8`` video frames.
-        flow: ``(T, H, W, 2)`` from :func:`optical_flow`; needed when "flow" is selected.
-        labels: ``(T, H, W)`` integer labels in ``[0, 81)`` from a :class:`LabelSource`;
-            needed when "mask" is selected.
-        indices: ``(n,)`` frame indices of the clip (16 for a 2-second clip at 8 fps), e.g.
-            from :func:`semstruct.methods.cuts.clip_sampling.clip_frame_indices`.
-        channels: a subset of ``("rgb", "flow", "mask")``.
+    Parameters
+    ----------
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8`` video frames.
+    flow : np.ndarray or None
+        ``(T, H, W, 2)`` from :func:`optical_flow`; needed when "flow" is selected.
+    labels : np.ndarray or None
+        ``(T, H, W)`` integer labels in ``[0, 81)`` from a :class:`LabelSource`;
+        needed when "mask" is selected.
+    indices : np.ndarray
+        ``(n,)`` frame indices of the clip (16 for a 2-second clip at 8 fps), e.g.
+        from :func:`semstruct.methods.cuts.clip_sampling.clip_frame_indices`.
+    channels : Sequence[str], optional
+        a subset of ``("rgb", "flow", "mask")``.
 
-    Returns:
+    Returns
+    -------
+    dict[str, torch.Tensor]
         A dict with, for each selected modality, ``"rgb"``: ``[3, n, H, W] float32`` in
         [0, 1]; ``"flow"``: ``[2, n, H, W] float32``, pixels per frame divided by
         :data:`FLOW_SCALE_PX`; ``"labels"`` (for "mask"): ``[n, H, W] int64``.
@@ -320,10 +328,13 @@ def collate(clips: Sequence[Mapping[str, torch.Tensor | float]]) -> dict[str, to
 class ClipBatch:
     """Network inputs of a batch before the mask projection (Fig. 6.2).
 
-    Attributes:
-        dense: ``[B, 3·rgb + 2·flow, T, H, W] float32`` concatenated RGB and flow, or
-            ``None`` when neither is selected.
-        labels: ``[B, T, H, W] int64`` label maps for :class:`MaskProjection`, or ``None``.
+    Attributes
+    ----------
+    dense : torch.Tensor or None
+        ``[B, 3·rgb + 2·flow, T, H, W] float32`` concatenated RGB and flow, or
+        ``None`` when neither is selected.
+    labels : torch.Tensor or None
+        ``[B, T, H, W] int64`` label maps for :class:`MaskProjection`, or ``None``.
     """
 
     dense: torch.Tensor | None

@@ -43,16 +43,26 @@ def plot_cut_curves(
 ) -> Figure:
     """The start and end curves of one video with its editing aids (Fig. 6.9).
 
-    Args:
-        time_s: ``(T,)`` ascending times of the curve samples in seconds.
-        start, end: ``(T,)`` start and end scores in [0, 1], NaN where undefined (gaps).
-        start_points_s, end_points_s: times of the candidate start / end points.
-        avoid: ``(start_s, end_s)`` spans where cutting should be avoided (shaded grey).
-        candidate: a candidate clip ``(start_s, end_s)`` (blue segment near the top).
-        cuts_s: times of detected shot cuts (dashed vertical lines).
-        title: axes title.
+    Parameters
+    ----------
+    time_s : np.ndarray
+        ``(T,)`` ascending times of the curve samples in seconds.
+    start, end : np.ndarray
+        ``(T,)`` start and end scores in [0, 1], NaN where undefined (gaps).
+    start_points_s, end_points_s : Sequence[float], optional
+        times of the candidate start / end points.
+    avoid : Sequence[tuple[float, float]], optional
+        ``(start_s, end_s)`` spans where cutting should be avoided (shaded grey).
+    candidate : tuple[float, float], optional
+        a candidate clip ``(start_s, end_s)`` (blue segment near the top).
+    cuts_s : Sequence[float], optional
+        times of detected shot cuts (dashed vertical lines).
+    title : str, optional
+        axes title.
 
-    Returns:
+    Returns
+    -------
+    Figure
         A matplotlib :class:`~matplotlib.figure.Figure` (not attached to pyplot).
     """
     time_s = np.asarray(time_s, np.float64)

@@ -52,14 +52,22 @@ _CONFIG_KEYS = ("channels", "width", "size", "fps", "flow_method", "seconds", "n
 class CutModels:
     """A trained start/end model pair and the input they were trained on.
 
-    Attributes:
-        start, end: binary :class:`CutModel` s (logit 1 = good cut).
-        channels: input modalities, e.g. ``("rgb", "flow")``.
-        width: R3D width multiplier.
-        size: frame side in pixels the models were trained at (frames are square).
-        fps: source frame rate of the training videos; new videos are resampled to it.
-        flow_method: "farneback" or "dis".
-        seconds, n: clip length and frames per clip (2 s, 16 frames in §6.4.1).
+    Attributes
+    ----------
+    start, end : CutModel
+        binary :class:`CutModel` s (logit 1 = good cut).
+    channels : tuple[str, ...]
+        input modalities, e.g. ``("rgb", "flow")``.
+    width : float
+        R3D width multiplier.
+    size : int
+        frame side in pixels the models were trained at (frames are square).
+    fps : float
+        source frame rate of the training videos; new videos are resampled to it.
+    flow_method : str
+        "farneback" or "dis".
+    seconds, n
+        clip length and frames per clip (2 s, 16 frames in §6.4.1).
     """
 
     start: CutModel
@@ -180,15 +188,23 @@ def score_curves(
 ) -> CutCurves:
     """Start and end curves of a video already at ``models.fps`` and ``models.size`` (§6.6).
 
-    Args:
-        frames: ``(T, H, W, 3) uint8``.
-        flow: ``(T, H, W, 2)`` when the models use flow.
-        labels: ``(T, H, W)`` 81-class labels when the models use the mask channel.
-        stride: score every ``stride``-th window and interpolate linearly between them
-            (``stride = fps / 8`` scores once per output frame of the 8-fps clips).
-        batch_size: clips per forward pass.
+    Parameters
+    ----------
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8``.
+    flow : np.ndarray or None
+        ``(T, H, W, 2)`` when the models use flow.
+    labels : np.ndarray, optional
+        ``(T, H, W)`` 81-class labels when the models use the mask channel.
+    stride : int, optional
+        score every ``stride``-th window and interpolate linearly between them
+        (``stride = fps / 8`` scores once per output frame of the 8-fps clips).
+    batch_size : int, optional
+        clips per forward pass.
 
-    Returns:
+    Returns
+    -------
+    CutCurves
         :class:`CutCurves`, NaN where a frame has no full window (see the module docstring).
     """
     if stride < 1:

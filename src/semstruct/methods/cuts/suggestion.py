@@ -69,12 +69,18 @@ def resample_for_models(frames: np.ndarray, fps: float, models: CutModels) -> tu
     the sides of a wide shot are dropped rather than squeezed) and resized to
     ``models.size × models.size`` with ``cv2.INTER_AREA``.
 
-    Args:
-        frames: ``(T, H, W, 3) uint8`` RGB frames of the user's video.
-        fps: their frame rate.
-        models: the cut models, for ``fps`` and ``size``.
+    Parameters
+    ----------
+    frames : np.ndarray
+        ``(T, H, W, 3) uint8`` RGB frames of the user's video.
+    fps : float
+        their frame rate.
+    models : CutModels
+        the cut models, for ``fps`` and ``size``.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(frames_m (T_m, size, size, 3) uint8, index (T_m,) int64)`` with
         ``index[i]`` the user's frame shown at model frame ``i``.
     """
@@ -101,19 +107,32 @@ class CutSuggestion:
     ``snapped`` are on the model timeline (model frames, see the module docstring);
     ``index`` maps them to the user's frames.
 
-    Attributes:
-        video: the video file.
-        fps, n_frames: the user's frame rate and number of frames.
-        model: :attr:`CutModels.config` of the models used.
-        settings: the thresholds and scoring stride used.
-        curves: the start and end curves ``(T_m,)`` at ``models.fps``.
-        index: ``(T_m,) int64``, the user's frame shown at each model frame.
-        start_points, end_points: ``(K,) int64`` model frames of the cut points.
-        avoid: model-frame ranges ``[start, end)`` where cutting should be disabled.
-        candidate: the best clip ``(first, last)`` in model frames, or ``None``.
-        requested: the rough selection ``(start_s, end_s)`` asked to be snapped, or ``None``.
-        snapped: that selection snapped to the candidates, ``(first, last)``, or ``None``.
-        wall_s: wall time of the whole :func:`suggest_cuts` call.
+    Attributes
+    ----------
+    video : Path
+        the video file.
+    fps, n_frames
+        the user's frame rate and number of frames.
+    model : dict
+        :attr:`CutModels.config` of the models used.
+    settings : dict
+        the thresholds and scoring stride used.
+    curves : CutCurves
+        the start and end curves ``(T_m,)`` at ``models.fps``.
+    index : np.ndarray
+        ``(T_m,) int64``, the user's frame shown at each model frame.
+    start_points, end_points : np.ndarray
+        ``(K,) int64`` model frames of the cut points.
+    avoid : list[tuple[int, int]]
+        model-frame ranges ``[start, end)`` where cutting should be disabled.
+    candidate : tuple[int, int] or None
+        the best clip ``(first, last)`` in model frames, or ``None``.
+    requested : tuple[float, float] or None
+        the rough selection ``(start_s, end_s)`` asked to be snapped, or ``None``.
+    snapped : tuple[int, int] or None
+        that selection snapped to the candidates, ``(first, last)``, or ``None``.
+    wall_s : float
+        wall time of the whole :func:`suggest_cuts` call.
     """
 
     video: Path
@@ -236,11 +255,14 @@ def suggest_cuts(
     (:func:`candidate_clip`, 2–15 s) and, when ``snap = (start_s, end_s)`` is given, that
     rough selection snapped to the candidates (:func:`snap_selection`).
 
-    Raises:
-        FileNotFoundError: the video file does not exist.
-        ValueError: the file cannot be decoded or has no frames, the video is shorter than
-            one clip of ``models.seconds``, the models use the mask channel, or ``snap`` is
-            not a selection inside the video; the message names the file or value.
+    Raises
+    ------
+    FileNotFoundError
+        the video file does not exist.
+    ValueError
+        the file cannot be decoded or has no frames, the video is shorter than
+        one clip of ``models.seconds``, the models use the mask channel, or ``snap`` is
+        not a selection inside the video; the message names the file or value.
     """
     began = time.perf_counter()
     _check_models(models)

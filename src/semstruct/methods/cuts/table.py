@@ -79,13 +79,19 @@ class CutTrainSettings:
 class ClipSets:
     """Clips per task (``"start"``, ``"end"``), as built by :func:`semstruct.methods.cuts.dataset.task_clips`.
 
-    Attributes:
-        fit: training clips with soft labels (and ``"source"`` windows for TA).
-        val: clips of the early-stopping videos (hard labels).
-        train_eval: hard-labelled clips of the training videos, for the Train columns.
-        test: hard-labelled clips of the test videos.
-        negatives: per difficulty of :data:`MIN_DISTANCE_S`, negative clips of the training
-            videos at that distance from cuts (the Fig. 6.3 curriculum pools).
+    Attributes
+    ----------
+    fit : dict[str, list[dict]]
+        training clips with soft labels (and ``"source"`` windows for TA).
+    val : dict[str, list[dict]]
+        clips of the early-stopping videos (hard labels).
+    train_eval : dict[str, list[dict]]
+        hard-labelled clips of the training videos, for the Train columns.
+    test : dict[str, list[dict]]
+        hard-labelled clips of the test videos.
+    negatives : dict[str, dict[str, list[dict]]]
+        per difficulty of :data:`MIN_DISTANCE_S`, negative clips of the training
+        videos at that distance from cuts (the Fig. 6.3 curriculum pools).
     """
 
     fit: dict[str, list[dict]]

@@ -50,13 +50,22 @@ def evaluate_planes(
 ) -> dict[str, float]:
     """Every plane metric of one prediction.
 
-    Args:
-        cloud: the observed cloud the prediction labels (``cloud.plane_ids`` is the GT).
-        pred_planes: (K, 4) predicted planes; pred_labels: (N,) labels 0..K of ``cloud``'s points.
-        gt_planes: (G, 4) the scene's planes (``gt_planes[k-1]`` for id k).
-        true_cloud: the same frames observed with perfect depth, the reference surface.
+    Parameters
+    ----------
+    cloud : PointCloud
+        the observed cloud the prediction labels (``cloud.plane_ids`` is the GT).
+    pred_planes : np.ndarray
+        (K, 4) predicted planes
+    pred_labels : np.ndarray
+        (N,) labels 0..K of ``cloud``'s points
+    gt_planes : np.ndarray
+        (G, 4) the scene's planes (``gt_planes[k-1]`` for id k).
+    true_cloud : PointCloud
+        the same frames observed with perfect depth, the reference surface.
 
-    Returns:
+    Returns
+    -------
+    dict[str, float]
         ``voi, ri, sc, mask_iou, precision, recall, chamfer, acc, comp, prec, recall_geo, fscore``.
     """
     seg = plane_segmentation_metrics(cloud.plane_ids, pred_labels)
@@ -102,14 +111,20 @@ def evaluate_items(
 ) -> tuple[pd.DataFrame, list[Prediction]]:
     """Predict and score every observed cloud.
 
-    Args:
-        items: dicts with ``scene`` (index into ``gt_planes``), ``setup``, ``cloud`` and
-            ``truth`` (see :func:`semstruct.data.synth.plane_views.observe_setups`).
-        gt_planes: (G, 4) planes of each scene.
-        predict: ``(cloud, rng) -> (planes, labels)``; item ``i`` gets the generator seeded
-            ``(seed, i)``, so two methods or variants see the same random state per item.
+    Parameters
+    ----------
+    items : Sequence[dict]
+        dicts with ``scene`` (index into ``gt_planes``), ``setup``, ``cloud`` and
+        ``truth`` (see :func:`semstruct.data.synth.plane_views.observe_setups`).
+    gt_planes : Sequence[np.ndarray]
+        (G, 4) planes of each scene.
+    predict : Callable[[PointCloud, np.random.Generator], Prediction]
+        ``(cloud, rng) -> (planes, labels)``; item ``i`` gets the generator seeded
+        ``(seed, i)``, so two methods or variants see the same random state per item.
 
-    Returns:
+    Returns
+    -------
+    tuple[pd.DataFrame, list[Prediction]]
         One row per item (``setup, scene, planes`` and every metric of
         :func:`evaluate_planes`) and the predictions in item order.
     """

@@ -196,12 +196,18 @@ def detection_guided_ransac(
     earlier plane is a duplicate and dropped. Each point keeps the plane whose mask is most
     confident among the planes it is an inlier of.
 
-    Args:
-        points: (N, 3).
-        mask_prob: (N, Q) soft masks m_k.
-        plane_prob: (Q,) probability that each query is a plane.
+    Parameters
+    ----------
+    points : np.ndarray
+        (N, 3).
+    mask_prob : np.ndarray
+        (N, Q) soft masks m_k.
+    plane_prob : np.ndarray
+        (Q,) probability that each query is a plane.
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(planes (K, 4), labels (N,))`` in the ``n·x − d = 0``, ``d ≥ 0`` convention, labels 0 = none.
     """
     n = len(points)

@@ -119,7 +119,9 @@ def run_methods(
 ) -> tuple[pd.DataFrame, dict[tuple[str, int, str], PlaneSet], dict[tuple[str, int], list[np.ndarray]]]:
     """Reconstruct and score every room of every set with every method.
 
-    Returns:
+    Returns
+    -------
+    tuple[pd.DataFrame, dict[tuple[str, int, str], PlaneSet], dict[tuple[str, int], list[np.ndarray]]]
         one row per (set, room, method) with every :func:`evaluate_scene` metric,
         ``ms_per_keyframe`` and ``peak_mb``; the planes by (set, room index, method); the
         UniPlane network's occupancy probabilities by (set, room index) for the recording.

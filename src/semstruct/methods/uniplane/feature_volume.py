@@ -61,15 +61,23 @@ def feature_volume(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Average (and std) of the multi-view features at every voxel centre (§2.3.1).
 
-    Args:
-        features: (V, C, h, w) feature maps of V views (differentiable).
-        K: (3, 3) intrinsics of the W × H images, ``image_size = (W, H)``.
-        poses: (V, 4, 4) camera-to-world, OpenCV frame.
-        origin: (3,) centre of voxel (0, 0, 0); dims (X, Y, Z); voxel_size in metres.
-        use_std: concatenate the population std over the valid views (UniPlane); False
-            gives PlanarRecon's mean-only volume (the Table 2.3 ablation).
+    Parameters
+    ----------
+    features : torch.Tensor
+        (V, C, h, w) feature maps of V views (differentiable).
+    K : np.ndarray
+        (3, 3) intrinsics of the W × H images, ``image_size = (W, H)``.
+    poses : np.ndarray
+        (V, 4, 4) camera-to-world, OpenCV frame.
+    origin : np.ndarray
+        (3,) centre of voxel (0, 0, 0); dims (X, Y, Z); voxel_size in metres.
+    use_std : bool, optional
+        concatenate the population std over the valid views (UniPlane); False
+        gives PlanarRecon's mean-only volume (the Table 2.3 ablation).
 
-    Returns:
+    Returns
+    -------
+    tuple[torch.Tensor, torch.Tensor]
         ``volume`` (C·(2 if use_std else 1) + 1, X, Y, Z): mean ⊕ std ⊕ fraction of the V views
         that see the voxel, all 0 for unseen voxels; ``seen`` (X, Y, Z) int64 number of views.
     """

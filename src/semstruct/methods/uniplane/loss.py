@@ -113,11 +113,18 @@ def matching_cost(class_logits: torch.Tensor, mask_logits: torch.Tensor, masks: 
 def hungarian_match(class_logits: torch.Tensor, mask_logits: torch.Tensor, masks: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
     """Minimum-cost one-to-one matching σ of queries to GT masks (Q ≥ G).
 
-    Args:
-        class_logits: (Q, 2), column 0 = plane, 1 = no-object.
-        mask_logits: (M, Q); masks: (M, G) binary.
+    Parameters
+    ----------
+    class_logits : torch.Tensor
+        (Q, 2), column 0 = plane, 1 = no-object.
+    mask_logits : torch.Tensor
+        (M, Q)
+    masks : torch.Tensor
+        (M, G) binary
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(queries (G',), gts (G',))`` matched index pairs, G' = min(Q, G).
     """
     if masks.shape[1] == 0 or class_logits.shape[0] == 0:
@@ -135,8 +142,12 @@ def track_match(
     (else no-object); the remaining (detection) queries are Hungarian-matched to the GT masks
     no track claimed.
 
-    Args:
-        plane_ids: (G,) scene plane id of each mask column; track_ids: (K,) scene plane id of each track query.
+    Parameters
+    ----------
+    plane_ids : np.ndarray
+        (G,) scene plane id of each mask column
+    track_ids : np.ndarray
+        (K,) scene plane id of each track query
     """
     k = len(track_ids)
     column = {int(p): g for g, p in enumerate(plane_ids)}
@@ -164,9 +175,16 @@ def mask_classification_loss(
     no-object) as in MaskFormer; ``bce`` and ``dice`` are the mask losses and ``plane`` the L1
     of the (normal, d_local) parameters, each averaged over the matched pairs (0 if none).
 
-    Args:
-        queries: class_logits (Q, 2), mask_logits (M, Q), planes (Q, 4).
-        masks: (M, G) GT masks; planes: (G, 4) GT local planes; match: (queries, gts) index pairs.
+    Parameters
+    ----------
+    queries : QueryOutput
+        class_logits (Q, 2), mask_logits (M, Q), planes (Q, 4).
+    masks : torch.Tensor
+        (M, G) GT masks
+    planes : torch.Tensor
+        (G, 4) GT local planes
+    match : tuple[np.ndarray, np.ndarray]
+        (queries, gts) index pairs
     """
     q_idx, g_idx = (torch.as_tensor(a, dtype=torch.long) for a in match)
     target = torch.ones(queries.class_logits.shape[0], dtype=torch.long)

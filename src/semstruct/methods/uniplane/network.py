@@ -179,9 +179,12 @@ class UniPlaneNet(nn.Module):
     def detect(self, voxels: VoxelOutput, occupied: torch.Tensor, fragment: Fragment, track_queries: torch.Tensor | None = None) -> QueryOutput:
         """Sparse-attention query decoding over the occupied voxels (§2.3.2, §2.3.3).
 
-        Args:
-            occupied: (M,) flat indices of the voxels that are keys/values.
-            track_queries: (K, width) embeddings of the previous fragment's planes, or None.
+        Parameters
+        ----------
+        occupied : torch.Tensor
+            (M,) flat indices of the voxels that are keys/values.
+        track_queries : torch.Tensor, optional
+            (K, width) embeddings of the previous fragment's planes, or None.
         """
         if not self.config.use_queries:
             raise ValueError("this UniPlaneNet was built with use_queries=False")

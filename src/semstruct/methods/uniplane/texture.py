@@ -77,19 +77,32 @@ def refine_textures(
     Only the texels a hit can read (the support grown by one texel, ~5 % of the charts
     of a room) are optimised; the rest keep their values.
 
-    Args:
-        tp: initial planes (e.g. from :func:`~semstruct.render.plane_render.planes_from_set`).
-        images: (V, H, W, 3) uint8 views.
-        K: (3, 3) intrinsics of the H × W images.
-        poses: (V, 4, 4) camera-to-world, OpenCV frame.
-        steps, lr, height_lr: Adam steps and learning rates of texture and height.
-        height_weight: weight of the height regulariser.
-        depths: (V, H, W) z-depth (0 = invalid), optional supervision of the heights.
-        depth_weight, depth_cutoff: weight of the depth term and its inlier residual (m).
-        height_steps: fixed-point steps of the height correction.
-        progress: show a tqdm bar.
+    Parameters
+    ----------
+    tp : TexturedPlanes
+        initial planes (e.g. from :func:`~semstruct.render.plane_render.planes_from_set`).
+    images : np.ndarray
+        (V, H, W, 3) uint8 views.
+    K : np.ndarray
+        (3, 3) intrinsics of the H × W images.
+    poses : np.ndarray
+        (V, 4, 4) camera-to-world, OpenCV frame.
+    steps, lr, height_lr
+        Adam steps and learning rates of texture and height.
+    height_weight : float, optional
+        weight of the height regulariser.
+    depths : np.ndarray, optional
+        (V, H, W) z-depth (0 = invalid), optional supervision of the heights.
+    depth_weight, depth_cutoff : float, optional
+        weight of the depth term and its inlier residual (m).
+    height_steps : int, optional
+        fixed-point steps of the height correction.
+    progress : bool, optional
+        show a tqdm bar.
 
-    Returns:
+    Returns
+    -------
+    tuple[TexturedPlanes, pd.DataFrame]
         The refined planes (new tensors, no autograd graph) and the history, one row per
         step: ``step``, ``photometric_mse``, ``height_reg``, ``depth_mse`` (over the
         inliers; NaN without depths) and ``loss``.

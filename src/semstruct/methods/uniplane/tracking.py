@@ -24,15 +24,25 @@ __all__ = ["FragmentPrediction", "predict_fragment", "assign_voxels", "merge_tra
 class FragmentPrediction:
     """Predictions of one fragment (numpy).
 
-    Attributes:
-        occupancy_prob, tsdf: (X, Y, Z).
-        voxel_index: (M,) flat indices of the predicted-occupied voxels; centers (M, 3) their centres.
-        normals (M, 3), offsets (M,): per-voxel plane ``n·x − d = 0`` in the world frame
-            (camera-facing normal); plane_centers (M, 3): voxel centre + predicted centre vector.
-        voxel_embeddings: (M, E).
-        planes: the query model's planes over the M voxels (embeddings = the kept queries'
-            decoder outputs), None without queries.
-        track_source: (K,) index of the track query each plane came from, −1 for a new detection.
+    Attributes
+    ----------
+    occupancy_prob, tsdf : (X, Y, Z) np.ndarray
+        Predicted occupancy probability and TSDF.
+    voxel_index : (M,) np.ndarray
+        Flat indices of the predicted-occupied voxels.
+    centers : (M, 3) np.ndarray
+        Their centres.
+    normals, offsets : (M, 3) and (M,) np.ndarray
+        Per-voxel plane ``n·x − d = 0`` in the world frame (camera-facing normal).
+    plane_centers : (M, 3) np.ndarray
+        Voxel centre + predicted centre vector.
+    voxel_embeddings : np.ndarray
+        (M, E).
+    planes : PlaneSet or None
+        the query model's planes over the M voxels (embeddings = the kept queries'
+        decoder outputs), None without queries.
+    track_source : np.ndarray or None
+        (K,) index of the track query each plane came from, −1 for a new detection.
     """
 
     occupancy_prob: np.ndarray
@@ -54,10 +64,16 @@ def assign_voxels(plane_prob: np.ndarray, mask_prob: np.ndarray, class_threshold
     maximising p(plane)·σ(mask) if that query's σ(mask) > ``mask_threshold``; kept queries
     left without voxels are dropped.
 
-    Args:
-        plane_prob: (Q,); mask_prob: (M, Q).
+    Parameters
+    ----------
+    plane_prob : np.ndarray
+        (Q,)
+    mask_prob : np.ndarray
+        (M, Q)
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(queries (K,), labels (M,))``: the query index of each plane and voxel labels in 0..K.
     """
     kept = np.flatnonzero(plane_prob > class_threshold)
@@ -144,8 +160,10 @@ def mask_plane_parameters(
     ``mode="fit"``: the least-squares plane of the mask's voxel centres (smallest principal
     axis). Every label in 1..K must own at least one voxel.
 
-    Args:
-        labels: (M,) 0..K; centres (M, 3); normals (M, 3); offsets (M,).
+    Parameters
+    ----------
+    labels : np.ndarray
+        (M,) 0..K; centres (M, 3); normals (M, 3); offsets (M,).
     """
     if mode not in ("voxels", "fit"):
         raise ValueError(f"plane_params must be 'query', 'voxels' or 'fit', got {mode!r}")
@@ -172,11 +190,20 @@ def merge_tracked(scene: PlaneSet, track_ids: np.ndarray, fragment: PlaneSet, tr
     weighted by point (voxel) counts, after flipping the fragment plane to the scene plane's
     side; its embedding replaces the scene plane's. Other planes (−1) become new scene planes.
 
-    Args:
-        scene: S scene planes so far; track_ids: (T,) 0-based scene plane of each track query.
-        fragment: K fragment planes; track_source: (K,) track query index or −1.
+    Parameters
+    ----------
+    scene : PlaneSet
+        S scene planes so far
+    track_ids : np.ndarray
+        (T,) 0-based scene plane of each track query
+    fragment : PlaneSet
+        K fragment planes
+    track_source : np.ndarray
+        (K,) track query index or −1
 
-    Returns:
+    Returns
+    -------
+    tuple[PlaneSet, np.ndarray]
         the merged scene and the (K,) 0-based scene plane of each fragment plane, i.e. the
         ``track_ids`` of the next fragment, whose track queries are these K planes' embeddings.
     """

@@ -86,7 +86,9 @@ def train_uniplane(
 ) -> tuple[UniPlaneNet, pd.DataFrame]:
     """Train a :class:`UniPlaneNet` on the rooms' fragments.
 
-    Returns:
+    Returns
+    -------
+    tuple[UniPlaneNet, pd.DataFrame]
         the network in eval mode and a per-epoch history with the mean of every loss term,
         their sum ``loss``, ``seconds`` and ``s_per_step``.
     """
