@@ -1,9 +1,7 @@
 """semstruct.chapters.ch2_uniplane: every parameter reaches its library setting, and only from there."""
 
-import json
 
 import pytest
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch2_uniplane import (
@@ -75,19 +73,6 @@ def test_train_settings_take_epochs_lr_and_the_backbone(tmp_path):
 def test_the_library_classes_are_keyword_only():
     with pytest.raises(TypeError):
         InferenceSettings(0.5, 0.5, 0.5, 0.25, 48, "query")  # the notebook's old positional call
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch2_uniplane"]
-    assert Ch2UniplaneParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch2_uniplane.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch2UniplaneParams.from_namespace(namespace).n_queries == 16
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

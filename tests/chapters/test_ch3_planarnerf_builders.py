@@ -3,7 +3,6 @@
 import dataclasses
 
 import pytest
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch3_planarnerf import (
@@ -88,21 +87,6 @@ def test_tracker_rays_and_samples_are_the_same_in_every_profile(repo_root, profi
 
     _, params = chapter_params(load_params_file(repo_root / "params.yaml"), "ch3_planarnerf", profile=profile, root=repo_root)
     assert (params["tracking_rays"], params["tracking_samples"]) == (512, 16)
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch3_planarnerf"]
-    assert Ch3PlanarnerfParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    import json
-
-    nb = json.loads((repo_root / "notebooks" / "ch3_planarnerf.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch3PlanarnerfParams.from_namespace(namespace).tracking_rays == 512
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

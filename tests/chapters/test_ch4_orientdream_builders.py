@@ -1,11 +1,9 @@
 """semstruct.chapters.ch4_orientdream: every parameter reaches its library setting, and only from there."""
 
-import json
 
 import numpy as np
 import pytest
 import torch
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch4_orientdream import (
@@ -124,19 +122,6 @@ def test_render_ring_and_the_progress_logger(monkeypatch):
     for step in range(7):
         on_step(step, None)
     assert rec.steps == list(range(7)) and set(rec.paths) == {"orientdream/progress/orientdream_sds/render"}
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch4_orientdream"]
-    assert Ch4OrientdreamParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch4_orientdream.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert unet_config(Ch4OrientdreamParams.from_namespace(namespace)).heads == 4
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

@@ -1,10 +1,8 @@
 """semstruct.chapters.ch5_ea3d: every parameter reaches its library setting, and only from there."""
 
-import json
 
 import numpy as np
 import pytest
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch5_ea3d import (
@@ -91,19 +89,6 @@ def test_composite_views_cycle_through_the_pairs():
     images, parts, nouns, captions = composite_views(Ch5Ea3dParams(view_size=16), 3, 2, np.random.default_rng(0))
     assert images.shape == (6, 16, 16, 3) and parts.shape == (6, 16, 16)
     assert len(nouns) == len(captions) == 6 and captions[0] == captions[1]
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch5_ea3d"]
-    assert Ch5Ea3dParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch5_ea3d.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch5Ea3dParams.from_namespace(namespace).sds_batch == 2
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

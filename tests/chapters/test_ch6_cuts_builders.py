@@ -1,9 +1,7 @@
 """semstruct.chapters.ch6_cuts: every parameter reaches its library setting, and only from there."""
 
-import json
 
 import numpy as np
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch6_cuts import Ch6CutsParams, clip_sets, clips, cut_train_settings
@@ -54,19 +52,6 @@ def test_clips_and_clip_sets_pass_the_sampling_parameters(monkeypatch):
     fit_kw = next(kw for video, task, kw in calls if video == "A" and kw.get("soft_per_cut") is not None)
     assert fit_kw == {"negatives_per_cut": 2.0, "min_distance_s": 1.5, "soft_per_cut": 2, "keep_source": True}
     assert {kw["min_distance_s"] for video, _, kw in calls if video in ("B", "C")} == {1.5}
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch6_cuts"]
-    assert Ch6CutsParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch6_cuts.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch6CutsParams.from_namespace(namespace).width == 0.125
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

@@ -1,10 +1,8 @@
 """semstruct.chapters.ch7_omniplane: every parameter reaches its library setting, and only from there."""
 
-import json
 
 import numpy as np
 import pytest
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch7_omniplane import (
@@ -88,19 +86,6 @@ def test_evaluate_keeps_predictions_and_ablation_row_averages(monkeypatch):
     assert list(table["method"]) == ["m", "m"] and [it["pred"]["m"] for it in items] == [("a", "a"), ("b", "b")]
     assert ablation_row(CHANGED, "v", items, [None], lambda cloud, rng: (cloud, cloud)) == {"variant": "v", "ri": 0.5}
     assert calls == [(3, plane_eval_settings(CHANGED))] * 2
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch7_omniplane"]
-    assert Ch7OminiplaneParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch7_omniplane.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch7OminiplaneParams.from_namespace(namespace).ransac_threshold == 0.04
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

@@ -1,8 +1,6 @@
 """semstruct.chapters.ch7_wireframes: every parameter reaches its library setting, and only from there."""
 
-import json
 
-import yaml
 from builder_checks import constructed_fields, fields_with_library_defaults
 
 from semstruct.chapters.ch7_wireframes import Ch7WireframesParams, property_settings
@@ -23,19 +21,6 @@ def test_property_settings_take_the_smoothness_path():
     s = property_settings(CHANGED)
     assert isinstance(s, PropertySettings)
     assert (s.smoothness_steps, s.smoothness_step, s.steps) == (7, 0.1, 3)
-
-
-def test_schema_defaults_are_the_params_yaml_section(repo_root):
-    section = yaml.safe_load((repo_root / "params.yaml").read_text())["ch7_wireframes"]
-    assert Ch7WireframesParams().model_dump() == section
-
-
-def test_the_notebook_defaults_validate(repo_root):
-    """The parameters cell (smoke-sized) is a valid parameter set."""
-    nb = json.loads((repo_root / "notebooks" / "ch7_wireframes.ipynb").read_text())
-    namespace: dict = {}
-    exec("".join(next(c for c in nb["cells"] if c["cell_type"] == "code")["source"]), namespace)
-    assert Ch7WireframesParams.from_namespace(namespace).smoothness_steps == 5
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

@@ -1,4 +1,7 @@
-"""Every chapter's schema defaults are the values of its params.yaml section: one default per parameter."""
+"""Every chapter's schema defaults are the values of its params.yaml section, and its notebook's
+parameters cell is a valid parameter set: one default per parameter."""
+
+import json
 
 import pytest
 import yaml
@@ -10,3 +13,15 @@ from semstruct.chapters import CHAPTERS
 def test_schema_defaults_are_the_params_yaml_section(repo_root, chapter):
     section = yaml.safe_load((repo_root / "params.yaml").read_text())[chapter]
     assert CHAPTERS[chapter].params_model().model_dump() == section
+
+
+@pytest.mark.parametrize("chapter", sorted(CHAPTERS))
+def test_the_notebook_parameters_cell_validates(repo_root, chapter):
+    """The first code cell (smoke-sized, for "Run all" in JupyterLab) passes the chapter's schema unchanged."""
+    nb = json.loads((repo_root / "notebooks" / f"{chapter}.ipynb").read_text())
+    cell = next(c for c in nb["cells"] if c["cell_type"] == "code")
+    assert "parameters" in cell["metadata"].get("tags", [])
+    namespace: dict = {}
+    exec("".join(cell["source"]), namespace)
+    params = CHAPTERS[chapter].params_model().from_namespace(namespace)
+    assert params.model_dump() == {k: namespace[k] for k in params.model_dump()}
