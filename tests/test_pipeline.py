@@ -106,40 +106,39 @@ def _stale_stages(repo: Path) -> set[str]:
     return set(json.loads(status.stdout or "{}"))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(
-    ("edited", "stale"),
-    [
-        ("src/semstruct/methods/planarnerf/plots.py", {"ch3_planarnerf"}),
-        ("src/semstruct/methods/cuts/plots.py", {"ch6_cuts"}),
-        ("src/semstruct/methods/orientdream/janus.py", {"ch4_orientdream", "ch5_ea3d"}),
-        ("src/semstruct/methods/uniplane/plots.py", {"ch2_uniplane", "ch3_planarnerf"}),
-        ("src/semstruct/report/readme.py", {"report"}),
-        ("notebooks/ch7_wireframes.ipynb", {"ch7_wireframes"}),
-    ],
-)
-def test_an_edit_makes_only_the_chapters_that_run_it_stale(smoke_repo, edited, stale):
-    """Chapter 5 runs OrientDream's text-to-3D and Chapter 3 Chapter 2's networks, so they follow those packages."""
-    path = smoke_repo / edited
-    original = path.read_bytes()
-    try:
-        path.write_bytes(original + (b"\n" if edited.endswith(".ipynb") else b"\n# edited\n"))
-        assert _stale_stages(smoke_repo) == stale
-    finally:
-        path.write_bytes(original)
-    assert _stale_stages(smoke_repo) == set()
+#: A file edited in the reproduced copy → the stages `dvc status` must then list. Chapter 5 runs
+#: OrientDream's text-to-3D and Chapter 3 Chapter 2's networks, so they follow those packages.
+EDITS = {
+    "src/semstruct/methods/planarnerf/plots.py": {"ch3_planarnerf"},
+    "src/semstruct/methods/cuts/plots.py": {"ch6_cuts"},
+    "src/semstruct/methods/orientdream/janus.py": {"ch4_orientdream", "ch5_ea3d"},
+    "src/semstruct/methods/uniplane/plots.py": {"ch2_uniplane", "ch3_planarnerf"},
+    "src/semstruct/report/readme.py": {"report"},
+    "notebooks/ch7_wireframes.ipynb": {"ch7_wireframes"},
+}
 
 
 @pytest.mark.slow
-def test_a_profile_override_makes_only_its_chapter_stale(smoke_repo):
+def test_an_edit_makes_only_the_stages_that_use_it_stale(smoke_repo):
+    """One file or one profile override at a time, each restored before the next; the copy ends up to date."""
+    stale = {}
+    for edited in EDITS:
+        path = smoke_repo / edited
+        original = path.read_bytes()
+        try:
+            path.write_bytes(original + (b"\n" if edited.endswith(".ipynb") else b"\n# edited\n"))
+            stale[edited] = _stale_stages(smoke_repo)
+        finally:
+            path.write_bytes(original)
     params = smoke_repo / "params.yaml"
     original = params.read_text()
     raw = yaml.safe_load(original)
-    raw["profiles"]["smoke"]["ch6_cuts"]["seed"] = raw["profiles"]["smoke"]["ch6_cuts"].get("seed", 0) + 1
+    raw["profiles"]["smoke"]["ch6_cuts"]["seed"] = 1
     raw["profiles"]["paper"]["ch7_omniplane"]["seed"] = 123
     try:
         params.write_text(yaml.safe_dump(raw, sort_keys=False))
-        assert _stale_stages(smoke_repo) == {"ch6_cuts", "ch7_omniplane"}
+        stale["params.yaml"] = _stale_stages(smoke_repo)
     finally:
         params.write_text(original)
+    assert stale == {**EDITS, "params.yaml": {"ch6_cuts", "ch7_omniplane"}}
     assert _stale_stages(smoke_repo) == set()
