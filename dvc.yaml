@@ -1,7 +1,9 @@
 # One stage per chapter notebook, then the report. A chapter stage depends on what its notebook
 # runs: its own method packages and chapter module first, then the shared layers and the runner
 # (tests/test_dvc_stages.py derives that list from the import graph and checks it), and on its
-# own parameters: its section and its row of each profile. An edit to one method reruns only
+# own parameters: its section and its row of each profile, and the runtime section. Its
+# checkpoints persist across runs (reports/<ch>/checkpoints, keyed by configuration, inputs and
+# code), so a rerun loads finished trainings and a killed run resumes. An edit to one method reruns only
 # the chapters that use it.
 stages:
   ch2_uniplane:
@@ -33,7 +35,12 @@ stages:
       - profiles.smoke.ch2_uniplane
       - profiles.default.ch2_uniplane
       - profiles.paper.ch2_uniplane
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch2_uniplane/checkpoints:
+          persist: true
+          cache: false
       - reports/ch2_uniplane/ch2_uniplane.ipynb
       - reports/ch2_uniplane/ch2_uniplane.rrd
       - reports/ch2_uniplane/figures
@@ -79,7 +86,12 @@ stages:
       - profiles.smoke.ch3_planarnerf
       - profiles.default.ch3_planarnerf
       - profiles.paper.ch3_planarnerf
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch3_planarnerf/checkpoints:
+          persist: true
+          cache: false
       - reports/ch3_planarnerf/ch3_planarnerf.ipynb
       - reports/ch3_planarnerf/ch3_planarnerf.rrd
       - reports/ch3_planarnerf/figures
@@ -120,7 +132,12 @@ stages:
       - profiles.smoke.ch4_orientdream
       - profiles.default.ch4_orientdream
       - profiles.paper.ch4_orientdream
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch4_orientdream/checkpoints:
+          persist: true
+          cache: false
       - reports/ch4_orientdream/ch4_orientdream.ipynb
       - reports/ch4_orientdream/ch4_orientdream.rrd
       - reports/ch4_orientdream/figures
@@ -166,7 +183,12 @@ stages:
       - profiles.smoke.ch5_ea3d
       - profiles.default.ch5_ea3d
       - profiles.paper.ch5_ea3d
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch5_ea3d/checkpoints:
+          persist: true
+          cache: false
       - reports/ch5_ea3d/ch5_ea3d.ipynb
       - reports/ch5_ea3d/ch5_ea3d.rrd
       - reports/ch5_ea3d/figures
@@ -208,7 +230,12 @@ stages:
       - profiles.smoke.ch7_wireframes
       - profiles.default.ch7_wireframes
       - profiles.paper.ch7_wireframes
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch7_wireframes/checkpoints:
+          persist: true
+          cache: false
       - reports/ch7_wireframes/ch7_wireframes.ipynb
       - reports/ch7_wireframes/ch7_wireframes.rrd
       - reports/ch7_wireframes/figures
@@ -249,7 +276,12 @@ stages:
       - profiles.smoke.ch7_omniplane
       - profiles.default.ch7_omniplane
       - profiles.paper.ch7_omniplane
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch7_omniplane/checkpoints:
+          persist: true
+          cache: false
       - reports/ch7_omniplane/ch7_omniplane.ipynb
       - reports/ch7_omniplane/ch7_omniplane.rrd
       - reports/ch7_omniplane/figures
@@ -290,7 +322,12 @@ stages:
       - profiles.smoke.ch6_cuts
       - profiles.default.ch6_cuts
       - profiles.paper.ch6_cuts
+      - runtime
+      - profiles.paper.runtime
     outs:
+      - reports/ch6_cuts/checkpoints:
+          persist: true
+          cache: false
       - reports/ch6_cuts/ch6_cuts.ipynb
       - reports/ch6_cuts/ch6_cuts.rrd
       - reports/ch6_cuts/cut_model.pt

@@ -4,6 +4,15 @@
 # Change one value for an experiment: dvc exp run -S ch7_wireframes.iou_radius=0.25
 profile: default
 
+# Where every training and inference loop runs: device auto | cpu | cuda | cuda:N, precision
+# 32 | bf16-mixed | 16-mixed (CUDA), torch threads (0: torch's default), and the least seconds
+# between two checkpoints of a running training (reports/<chapter>/checkpoints).
+runtime:
+  device: auto
+  precision: 32
+  threads: 0
+  checkpoint_every_s: 120
+
 profiles:
   smoke:
     ch2_uniplane:
@@ -123,6 +132,8 @@ profiles:
     ch7_omniplane: {}
     ch7_wireframes: {}
   paper:
+    runtime:
+      precision: bf16-mixed
     ch2_uniplane:
       n_train_rooms: 1201
       n_val_rooms: 100

@@ -81,3 +81,57 @@ def test_missing_and_malformed_files(tmp_path):
     (tmp_path / "params.yaml").write_text("- a\n- b\n")
     with pytest.raises(ParamsError, match="must be a mapping"):
         load_params_file(tmp_path / "params.yaml")
+
+
+# --- runtime --------------------------------------------------------------------------
+
+
+def test_runtime_defaults_resolve_on_this_machine(raw):
+    import torch
+
+    from semstruct.config import runtime_params
+
+    values = runtime_params(raw, "default")
+    assert values == {"device": "cuda" if torch.cuda.is_available() else "cpu", "precision": "32", "threads": 0,
+                      "checkpoint_every_s": 120.0}
+    assert runtime_params(raw, "paper")["precision"] == "bf16-mixed"
+
+
+@pytest.mark.parametrize(
+    ("mutate", "expected"),
+    [
+        (lambda r: r["runtime"].update(device="gpu"), "runtime.device = 'gpu': String should match pattern"),
+        (lambda r: r["runtime"].update(precision=8), "runtime.precision = 8: Value error, must be one of 32, bf16-mixed, 16-mixed"),
+        (lambda r: r["runtime"].update(threads=-1), "runtime.threads = -1: Input should be greater than or equal to 0"),
+        (lambda r: r["runtime"].update(gpus=2), "runtime.gpus = 2: unknown key; allowed keys: checkpoint_every_s, device, precision, threads"),
+        (lambda r: r["profiles"]["paper"]["runtime"].update(device="tpu"), "profiles.paper.runtime.device = 'tpu'"),
+    ],
+)
+def test_bad_runtime_values_name_the_key(raw, mutate, expected):
+    mutate(raw)
+    with pytest.raises(ParamsError) as err:
+        validate_params(raw)
+    assert str(err.value).startswith(expected)
+
+
+def test_cuda_asked_for_without_one_stops_naming_the_key(raw, monkeypatch, tmp_path):
+    import torch
+
+    from semstruct.config import runtime_params
+    from semstruct.run import run_chapter
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    raw["runtime"]["device"] = "cuda"
+    with pytest.raises(ParamsError, match=r"^runtime\.device = 'cuda': 'cuda' asked for, but torch sees no CUDA device"):
+        runtime_params(raw, "default")
+    raw["runtime"]["device"] = "cpu"
+    raw["profiles"]["paper"]["runtime"]["precision"] = "16-mixed"
+    with pytest.raises(ParamsError, match=r"^profiles\.paper\.runtime\.precision = '16-mixed': 16-mixed needs a CUDA device"):
+        runtime_params(raw, "paper")
+    # through the runner: it stops before the notebook runs and writes nothing
+    raw["profiles"]["paper"]["runtime"]["precision"] = "bf16-mixed"
+    raw["runtime"]["device"] = "cuda:1"
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
+    with pytest.raises(ParamsError, match=r"^runtime\.device = 'cuda:1'"):
+        run_chapter("ch7_wireframes", root=tmp_path)
+    assert not (tmp_path / "reports").exists()

@@ -81,15 +81,19 @@ def test_stage_depends_on_the_code_its_notebook_runs(chapter):
 
 @pytest.mark.parametrize("chapter", sorted(CHAPTERS))
 def test_stage_depends_on_its_own_parameters(chapter):
-    assert sorted(STAGES[chapter]["params"]) == sorted(["profile", chapter, *(f"profiles.{p}.{chapter}" for p in PROFILES)])
+    own = ["profile", chapter, *(f"profiles.{p}.{chapter}" for p in PROFILES)]
+    assert sorted(STAGES[chapter]["params"]) == sorted([*own, "runtime", "profiles.paper.runtime"])
 
 
 def test_every_profile_has_a_row_per_chapter():
-    """DVC refuses a stage whose parameter key is missing, so every profile names every chapter (``{}`` for none)."""
+    """DVC refuses a stage whose parameter key is missing, so every profile names every chapter (``{}`` for none).
+
+    The paper profile also overrides the runtime (the stages list ``profiles.paper.runtime``).
+    """
     profiles = yaml.safe_load((ROOT / "params.yaml").read_text())["profiles"]
     assert set(profiles) == set(PROFILES)
     for name, table in profiles.items():
-        assert set(table) == set(CHAPTERS), name
+        assert set(table) == set(CHAPTERS) | ({"runtime"} if name == "paper" else set()), name
 
 
 def test_method_closure_sees_through_notebook_imports():

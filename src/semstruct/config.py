@@ -1,7 +1,8 @@
 """Loading and validating ``params.yaml``.
 
 The file has a ``profile`` (one of :data:`PROFILES`), a ``profiles`` table of per-chapter
-overrides, and one section per chapter. The parameters a chapter runs with are its section
+overrides, a ``runtime`` section (device, precision, threads, checkpoint interval; a
+profile may override it too) and one section per chapter. The parameters a chapter runs with are its section
 with the active profile's overrides laid on top. Everything is validated before anything
 runs: every profile's overrides of every chapter, not only the active one, so a broken
 ``smoke`` table is caught on a ``default`` run too. A key written twice in one mapping is an
@@ -15,12 +16,40 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from semstruct.chapters import CHAPTERS
+from semstruct.core.runtime import DEVICE_PATTERN, PRECISIONS, RuntimeUnavailable, resolve_device
 from semstruct.core.text import read_utf8
 
 PROFILES = ("smoke", "default", "paper")
+RUNTIME = "runtime"
+
+
+class RuntimeParams(BaseModel):
+    """The ``runtime`` section: where and how every training and inference loop runs.
+
+    ``device``: ``auto`` (CUDA when present), ``cpu``, ``cuda`` or ``cuda:N``;
+    ``precision``: ``32``, ``bf16-mixed`` or ``16-mixed`` (CUDA only); ``threads``: torch
+    intra-op threads, 0 for torch's default; ``checkpoint_every_s``: the least time between
+    two checkpoints of a running training.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    device: str = Field("auto", pattern=DEVICE_PATTERN.pattern)
+    precision: str = "32"
+    threads: int = Field(0, ge=0)
+    checkpoint_every_s: float = Field(120.0, ge=0)
+
+    @field_validator("precision", mode="before")
+    @classmethod
+    def _precision_name(cls, value: Any) -> str:
+        # YAML reads `precision: 32` as an integer
+        text = str(value) if isinstance(value, (int, str)) and not isinstance(value, bool) else value
+        if text not in PRECISIONS:
+            raise ValueError(f"must be one of {', '.join(PRECISIONS)}")
+        return text
 
 
 class ParamsError(ValueError):
@@ -84,7 +113,7 @@ def _check_profile(raw: dict[str, Any]) -> str:
 
 
 def _check_top_level(raw: dict[str, Any]) -> None:
-    allowed = {"profile", "profiles", *CHAPTERS}
+    allowed = {"profile", "profiles", RUNTIME, *CHAPTERS}
     for key in raw:
         if key not in allowed:
             raise ParamsError(
@@ -101,9 +130,9 @@ def _check_top_level(raw: dict[str, Any]) -> None:
         if not isinstance(table, dict):
             raise ParamsError(f"profiles.{name} = {_format_value(table)}: must be a mapping of chapter to overrides")
         for chapter, overrides in table.items():
-            if chapter not in CHAPTERS:
+            if chapter not in CHAPTERS and chapter != RUNTIME:
                 raise ParamsError(
-                    f"profiles.{name}.{chapter}: unknown chapter; allowed: {', '.join(sorted(CHAPTERS))}"
+                    f"profiles.{name}.{chapter}: unknown chapter; allowed: {', '.join(sorted(CHAPTERS))} and {RUNTIME}"
                 )
             if not isinstance(overrides or {}, dict):
                 raise ParamsError(
@@ -141,7 +170,7 @@ def _validate_section(
     the bad value came from the override table, ``<chapter>.<key>`` otherwise. Relative
     paths are checked against ``root``.
     """
-    model = CHAPTERS[chapter].params_model
+    model = RuntimeParams if chapter == RUNTIME else CHAPTERS[chapter].params_model
     merged = {**base, **overrides}
     try:
         return model.model_validate(merged, context={"root": Path(root)})
@@ -175,7 +204,7 @@ def validate_params(raw: dict[str, Any], root: str | Path = ".") -> str:
     _check_top_level(raw)
     profile = _check_profile(raw)
     profiles = raw.get("profiles", {}) or {}
-    for chapter in CHAPTERS:
+    for chapter in (RUNTIME, *CHAPTERS):
         base = raw.get(chapter) or {}
         if not isinstance(base, dict):
             raise ParamsError(f"{chapter} = {_format_value(base)}: must be a mapping of parameters")
@@ -217,3 +246,43 @@ def chapter_params(
     overrides = ((raw.get("profiles") or {}).get(active) or {}).get(chapter) or {}
     model = _validate_section(chapter, base, overrides, active, root)
     return active, model.model_dump(mode="json")
+
+
+def runtime_params(raw: dict[str, Any], profile: str | None = None, root: str | Path = ".") -> dict[str, Any]:
+    """The validated ``runtime`` section under a profile, its device checked on this machine.
+
+    Parameters
+    ----------
+    raw : dict[str, Any]
+        the parsed ``params.yaml``.
+    profile : str, optional
+        overrides ``raw['profile']`` when given.
+    root : str or Path, optional
+        the repository root (for :func:`validate_params`).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``device`` (resolved: ``cpu``, ``cuda`` or ``cuda:N``), ``precision``, ``threads``,
+        ``checkpoint_every_s``.
+
+    Raises
+    ------
+    ParamsError
+        naming ``runtime.device`` (or the profile's override of it) when the device does
+        not exist here, or ``runtime.precision`` for ``16-mixed`` without CUDA.
+    """
+    active = validate_params(raw, root) if profile is None else profile
+    base = raw.get(RUNTIME) or {}
+    overrides = ((raw.get("profiles") or {}).get(active) or {}).get(RUNTIME) or {}
+    values = _validate_section(RUNTIME, base, overrides, active, root).model_dump()
+    for key in ("device", "precision"):
+        where = f"profiles.{active}.{RUNTIME}.{key}" if key in overrides else f"{RUNTIME}.{key}"
+        try:
+            if key == "device":
+                values["device"] = resolve_device(values["device"])
+            elif values["precision"] == "16-mixed" and not values["device"].startswith("cuda"):
+                raise RuntimeUnavailable("16-mixed needs a CUDA device; use bf16-mixed or 32 on the CPU")
+        except RuntimeUnavailable as err:
+            raise ParamsError(f"{where} = {_format_value(values[key])}: {err}") from None
+    return values

@@ -2,7 +2,10 @@
 
 The runner validates ``params.yaml`` first (a bad file stops the run before anything is
 written), then executes ``notebooks/<chapter>.ipynb`` with the merged parameters injected
-into ``reports/<chapter>/<chapter>.ipynb``. A run is complete when ``run.json`` exists
+into ``reports/<chapter>/<chapter>.ipynb``. The ``runtime`` section (device, precision,
+threads) reaches the kernel as environment variables (:func:`semstruct.core.runtime.environment`),
+with ``reports/<chapter>/checkpoints`` as the checkpoint store: that folder survives a rerun,
+so a finished training is loaded instead of retrained and a killed one resumes. A run is complete when ``run.json`` exists
 beside the notebook. A failing cell leaves the executed notebook for reading, a
 ``FAILED.txt`` naming the cell, and no ``run.json``/``metrics.json``/``claims.json``, so nothing
 looks finished.
@@ -11,9 +14,12 @@ looks finished.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -21,11 +27,13 @@ from typing import Any
 
 from semstruct import __version__
 from semstruct.chapters import CHAPTERS
-from semstruct.config import chapter_params, load_params_file
+from semstruct.config import chapter_params, load_params_file, runtime_params
 from semstruct.core.atomic import atomic_outputs
+from semstruct.core.runtime import environment
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
+CHECKPOINTS = "checkpoints"
 
 
 class ChapterFailed(RuntimeError):
@@ -47,11 +55,33 @@ def output_dir(root: Path, chapter: str) -> Path:
 
 def _fresh_dir(path: Path) -> None:
     # DVC removes declared outputs before a stage runs, but a direct `semstruct run` must not
-    # mix files of an earlier run (another profile, say) with this one's.
+    # mix files of an earlier run (another profile, say) with this one's. The checkpoint
+    # store stays: its trainings are keyed by their configuration, so none is reused wrongly.
     if path.exists():
-        shutil.rmtree(path)
-    for sub in OUTPUT_SUBDIRS:
-        (path / sub).mkdir(parents=True)
+        for child in path.iterdir():
+            if child.name == CHECKPOINTS:
+                continue
+            if child.is_dir() and not child.is_symlink():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    for sub in (*OUTPUT_SUBDIRS, CHECKPOINTS):
+        (path / sub).mkdir(parents=True, exist_ok=True)
+
+
+@contextmanager
+def _environment(variables: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``variables`` set (the papermill kernel inherits it), restored afterwards."""
+    saved = {name: os.environ.get(name) for name in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def run_chapter(
@@ -90,6 +120,7 @@ def run_chapter(
     root = Path(root).resolve()
     raw = load_params_file(params_file or root / "params.yaml")
     active, params = chapter_params(raw, chapter, profile, root)
+    runtime = runtime_params(raw, active, root)
     notebook_in = root / CHAPTERS[chapter].notebook
     if not notebook_in.is_file():
         raise FileNotFoundError(f"{notebook_in}: chapter notebook not found")
@@ -99,15 +130,19 @@ def run_chapter(
     notebook_out = out / f"{chapter}.ipynb"
     injected: dict[str, Any] = {**params, "profile": active, "output_dir": str(out.relative_to(root))}
     started = time.perf_counter()
+    kernel_env = environment(
+        runtime["device"], runtime["precision"], runtime["threads"], out / CHECKPOINTS, runtime["checkpoint_every_s"]
+    )
     try:
-        papermill.execute_notebook(
-            str(notebook_in),
-            str(notebook_out),
-            parameters=injected,
-            kernel_name="python3",
-            cwd=str(root),
-            progress_bar=progress,
-        )
+        with _environment(kernel_env):
+            papermill.execute_notebook(
+                str(notebook_in),
+                str(notebook_out),
+                parameters=injected,
+                kernel_name="python3",
+                cwd=str(root),
+                progress_bar=progress,
+            )
     except PapermillExecutionError as err:
         message = (
             f"{chapter}: cell {err.cell_index} (execution count {err.exec_count}) failed: "
@@ -129,6 +164,7 @@ def run_chapter(
         "semstruct": __version__,
         "python": sys.version.split()[0],
         "params": params,
+        "runtime": runtime,
     }
     # run.json marks the run complete, so it must never exist half-written.
     with atomic_outputs(out / "run.json") as (partial,):

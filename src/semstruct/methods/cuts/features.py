@@ -324,6 +324,24 @@ def collate(clips: Sequence[Mapping[str, torch.Tensor | float]]) -> dict[str, to
     return batch
 
 
+def to_device(batch: Mapping[str, torch.Tensor], device: torch.device | str) -> dict[str, torch.Tensor]:
+    """A collated batch on ``device``: clips stay on the CPU until a batch is made.
+
+    Parameters
+    ----------
+    batch : Mapping[str, torch.Tensor]
+        the output of :func:`collate`.
+    device : torch.device or str
+        where the network runs.
+
+    Returns
+    -------
+    dict[str, torch.Tensor]
+        the same keys, tensors on ``device``.
+    """
+    return {key: value.to(device) for key, value in batch.items()}
+
+
 @dataclass(frozen=True)
 class ClipBatch:
     """Network inputs of a batch before the mask projection (Fig. 6.2).

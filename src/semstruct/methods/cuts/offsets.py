@@ -16,7 +16,7 @@ import torch
 
 from semstruct.methods.cuts.clip_sampling import clip_length
 from semstruct.methods.cuts.dataset import CutVideo
-from semstruct.methods.cuts.features import collate, make_clip
+from semstruct.methods.cuts.features import collate, make_clip, to_device
 from semstruct.methods.cuts.training import CutModel
 
 __all__ = ["offset_scores"]
@@ -65,6 +65,6 @@ def offset_scores(
             for i in range(0, len(idx), batch_size):
                 chunk = idx[i : i + batch_size]
                 clips = [make_clip(video.frames, video.flow, video.labels, int(starts[j]), video.fps, 0.0, channels=model.channels) for j in chunk]
-                row[chunk] = torch.softmax(model(collate(clips)), dim=1)[:, positive_class].numpy()
+                row[chunk] = torch.softmax(model(to_device(collate(clips), next(model.parameters()).device)), dim=1)[:, positive_class].cpu().numpy()
             rows.append(row)
     return offsets.astype(np.int64), np.array(rows).reshape(-1, n_offsets)

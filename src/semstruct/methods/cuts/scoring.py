@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from semstruct.core.checkpoint import CheckpointError, checkpoint_contents, load_checkpoint
 from semstruct.methods.cuts.clip_sampling import clip_frame_indices, clip_length
-from semstruct.methods.cuts.features import clip_tensor, collate
+from semstruct.methods.cuts.features import clip_tensor, collate, to_device
 from semstruct.methods.cuts.training import CutModel
 
 __all__ = [
@@ -171,7 +171,7 @@ def _window_scores(
             )
             for s in chunk
         ]
-        out[i : i + len(chunk)] = torch.softmax(model(collate(clips)), dim=1)[:, 1].numpy()
+        out[i : i + len(chunk)] = torch.softmax(model(to_device(collate(clips), next(model.parameters()).device)), dim=1)[:, 1].cpu().numpy()
         bar.update(len(chunk))
     return out
 

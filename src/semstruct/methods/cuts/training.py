@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import bisect
 import copy
+import dataclasses
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -38,9 +39,11 @@ from semstruct.methods.cuts.features import (
     canonical_channels,
     collate,
     input_channels,
+    to_device,
 )
 from semstruct.nn.losses import soft_cross_entropy, supcon_loss
 from semstruct.nn.r3d import R3D18, MaskProjection, ProjectionHead
+from semstruct.nn.training_run import TrainingRun
 
 __all__ = [
     "DIFFICULTIES",
@@ -218,9 +221,10 @@ def _correct(logits: torch.Tensor, target: torch.Tensor, positive_class: int) ->
 def _embed_clips(model: CutModel, clips: Sequence[Clip], batch_size: int) -> list[dict]:
     """``{"features" [feat_dim], "target"}`` per clip from the frozen backbone in eval mode."""
     model.eval()
+    device = next(model.parameters()).device
     items: list[dict] = []
     for idx in _batches(len(clips), batch_size, None):
-        features = model.embed(collate([clips[i] for i in idx]))
+        features = model.embed(to_device(collate([clips[i] for i in idx]), device)).cpu()
         items += [{"features": f, "target": clips[i]["target"]} for f, i in zip(features, idx)]
     return items
 
@@ -231,9 +235,10 @@ def _evaluate(
 ) -> tuple[float, float]:
     """Mean soft cross-entropy and accuracy (see :func:`_correct`) of ``logits_fn`` over ``items``, in eval mode."""
     model.eval()
+    device = next(model.parameters()).device
     loss_sum, correct = 0.0, 0
     for idx in _batches(len(items), batch_size, None):
-        batch = collate([items[i] for i in idx])
+        batch = to_device(collate([items[i] for i in idx]), device)
         logits = logits_fn(batch)
         target = batch["target"]
         probs = _target_probs(target)
@@ -303,21 +308,32 @@ def train_classifier(
         logits_fn = model
     optimizer = torch.optim.SGD(params, lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
-    history = TrainHistory()
-    best_loss, wait, best_state = float("inf"), 0, copy.deepcopy(model.state_dict())
-    bar = tqdm(range(epochs), desc="probe" if linear_probe else "xe", disable=not progress, leave=False)
+    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience,
+              "seed": seed, "linear_probe": linear_probe}
+    run = TrainingRun("cut_probe" if linear_probe else "cut_xe", config, (train_clips, val_clips), code=__name__)
+    run.track(modules={"model": model}, optimizers={"sgd": optimizer}, generators={"batches": generator})
+    status, last_epoch, saved = run.restore()
+    history = TrainHistory(**saved["history"]) if saved else TrainHistory()
+    if status == "finished":
+        return model, history
+    best_loss, wait = (saved["best_loss"], saved["wait"]) if saved else (float("inf"), 0)
+    best_state = saved["best_state"] if saved else copy.deepcopy(model.state_dict())
+    trained = run.distributed(model.r3d.fc if linear_probe else model)
+    forward: Callable = (lambda batch: trained(batch["features"])) if linear_probe else trained  # noqa: E731
+    device = run.device
+    bar = tqdm(range(last_epoch + 1, epochs), desc="probe" if linear_probe else "xe", disable=not progress, leave=False)
     for epoch in bar:
         model.eval() if linear_probe else model.train()
         loss_sum, correct = 0.0, 0
         for idx in _batches(len(train_clips), batch_size, generator):
-            batch = collate([train_clips[i] for i in idx])
-            logits = logits_fn(batch)
-            loss = soft_cross_entropy(logits, _target_probs(batch["target"]))
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            loss_sum += loss.item() * len(idx)
-            correct += _correct(logits.detach(), batch["target"], 1)
+            mine = idx[run.shard(len(idx))]
+            batch = to_device(collate([train_clips[i] for i in mine]), device)
+            with run.autocast():
+                logits = forward(batch).float()
+                loss = soft_cross_entropy(logits, _target_probs(batch["target"]))
+            run.step(loss * run.weight(len(idx)), optimizer)
+            loss_sum += run.total(loss.item() * len(mine))
+            correct += int(run.total(_correct(logits.detach(), batch["target"], 1)))
         val_loss, val_acc = _evaluate(logits_fn, model, val_clips, batch_size)
         history.train_loss.append(loss_sum / len(train_clips))
         history.train_acc.append(correct / len(train_clips))
@@ -327,9 +343,14 @@ def train_classifier(
         improved, wait = _early_stopping_step(val_loss, best_loss, wait)
         if improved:
             best_loss, history.best_epoch, best_state = val_loss, epoch, copy.deepcopy(model.state_dict())
-        elif wait >= patience:
+        stop = not improved and wait >= patience
+        saved = {"history": dataclasses.asdict(history), "best_loss": best_loss, "wait": wait, "best_state": best_state}
+        if not stop:
+            run.checkpoint(epoch, saved)
+        else:
             break
     model.load_state_dict(best_state)
+    run.finish(epochs - 1, {"history": dataclasses.asdict(history)})
     return model, history
 
 
@@ -360,29 +381,52 @@ def _view(clip: Clip, rng: np.random.Generator, resample: bool) -> dict[str, tor
     return view
 
 
+class _Projection(nn.Module):
+    """Backbone embedding then projection head: the module DDP wraps for SupCon training."""
+
+    def __init__(self, model: CutModel, head: ProjectionHead) -> None:
+        super().__init__()
+        self.model, self.head = model, head
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        return self.head(self.model.embed(batch))
+
+
 def _supcon_batch(
-    model: CutModel,
-    head: ProjectionHead,
+    project: nn.Module,
     clips: list[Clip],
     rng: np.random.Generator,
     temporal_augmentation: bool,
     temperature: float,
+    run: TrainingRun | None = None,
 ) -> torch.Tensor:
-    """Eq. (6.1) over two views per clip: the clip's own frames and, with TA, a resampled window."""
+    """Eq. (6.1) over two views per clip: the clip's own frames and, with TA, a resampled window.
+
+    ``project`` maps a collated batch to projections (:class:`_Projection`, maybe in DDP).
+    With a ``run`` of several processes each rank projects its shard of the clips and the
+    projections of every rank are gathered with their gradients before the loss, so the
+    loss sees the whole batch's positives and negatives.
+    """
     first = [_view(c, rng, resample=False) for c in clips]
     second = [_view(c, rng, resample=temporal_augmentation) for c in clips]
-    # Both views go through the network together so batch norm sees one batch.
-    z = head(model.embed(collate(first + second)))
-    n = len(clips)
-    features = torch.stack([z[:n], z[n:]], dim=1)  # [B, 2, dim]
     labels = _is_positive(torch.tensor([float(c["target"]) for c in clips])).long()
-    return supcon_loss(features, labels, temperature=temperature)
+    world = 1 if run is None else run.world_size
+    mine = slice(0, len(clips)) if world == 1 else run.shard(len(clips))
+    device = next(project.parameters()).device
+    # Both views go through the network together so batch norm sees one batch.
+    z = project(to_device(collate(first[mine] + second[mine]), device))
+    k = mine.stop - mine.start
+    features = torch.stack([z[:k], z[k:]], dim=1)  # [B, 2, dim]
+    if world > 1:
+        from torch.distributed.nn.functional import all_gather
+
+        features = torch.cat(all_gather(features))  # every rank's shard in rank order: the global batch
+    return supcon_loss(features, labels.to(device), temperature=temperature)
 
 
 @torch.no_grad()
 def _supcon_eval(
-    model: CutModel,
-    head: ProjectionHead,
+    project: nn.Module,
     clips: Sequence[Clip],
     batch_size: int,
     seed: int,
@@ -390,15 +434,23 @@ def _supcon_eval(
     temperature: float,
 ) -> float:
     """Mean validation SupCon loss (Eq. (6.1)) in eval mode."""
-    model.eval()
-    head.eval()
+    project.eval()
     # The same views every epoch, so validation losses are comparable across epochs.
     rng = np.random.default_rng(seed)
     total = 0.0
     for idx in _batches(len(clips), batch_size, None):
         batch = [clips[i] for i in idx]
-        total += _supcon_batch(model, head, batch, rng, temporal_augmentation, temperature).item() * len(idx)
+        total += _supcon_batch(project, batch, rng, temporal_augmentation, temperature).item() * len(idx)
     return total / len(clips)
+
+
+def _distinct_pools(clips_for: Callable[[int], Sequence[Clip]], epochs: int) -> list[Sequence[Clip]]:
+    """The distinct clip lists a curriculum hands out over ``epochs`` (each hashed once for the key)."""
+    pools: dict[tuple[int, ...], Sequence[Clip]] = {}
+    for epoch in range(max(epochs, 1)):
+        clips = clips_for(epoch)
+        pools.setdefault(tuple(map(id, clips)), clips)
+    return list(pools.values())
 
 
 def train_contrastive(
@@ -447,33 +499,21 @@ def train_contrastive(
     optimizer = torch.optim.SGD([*params, *head.parameters()], lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    history = ContrastiveHistory()
-    best_loss, wait = float("inf"), 0
-    best_state = copy.deepcopy(model.state_dict())
-    clips: Sequence[Clip] = clips_for(0)
-    bar = tqdm(range(epochs), desc="supcon", disable=not progress, leave=False)
-    for epoch in bar:
-        clips = clips_for(epoch)
-        model.train()
-        head.train()
-        loss_sum = 0.0
-        for idx in _batches(len(clips), batch_size, generator):
-            loss = _supcon_batch(model, head, [clips[i] for i in idx], rng, temporal_augmentation, temperature)
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            loss_sum += loss.item() * len(idx)
-        val_loss = _supcon_eval(model, head, val_clips, batch_size, seed + 1, temporal_augmentation, temperature)
-        history.train_loss.append(loss_sum / len(clips))
-        history.val_loss.append(val_loss)
-        bar.set_postfix(train_loss=history.train_loss[-1], val_loss=val_loss)
-        improved, wait = _early_stopping_step(val_loss, best_loss, wait)
-        if improved:
-            best_loss, history.best_epoch = val_loss, epoch
-            best_state = copy.deepcopy(model.state_dict())
-        elif wait >= patience:
-            break
-    model.load_state_dict(best_state)
+    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience, "seed": seed,
+              "temperature": temperature, "projection_dim": projection_dim, "temporal_augmentation": temporal_augmentation}
+    run = TrainingRun("cut_supcon", config, (_distinct_pools(clips_for, epochs), val_clips), code=__name__)
+    run.track(modules={"model": model, "head": head}, optimizers={"sgd": optimizer}, generators={"batches": generator},
+              numpy_rngs={"views": rng})
+    status, last_epoch, saved = run.restore()
+    history = _contrastive_history(saved["history"]) if saved else ContrastiveHistory()
+    if status == "finished":
+        clips = clips_for(max(last_epoch, 0))
+    else:
+        last_epoch, clips = _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val_clips, history, saved,
+                                      epochs=epochs, batch_size=batch_size, patience=patience, seed=seed,
+                                      temporal_augmentation=temporal_augmentation, temperature=temperature,
+                                      progress=progress, start=last_epoch + 1)
+        run.finish(last_epoch, {"history": dataclasses.asdict(history)})
     model, history.probe = train_classifier(
         model,
         clips,
@@ -488,3 +528,44 @@ def train_contrastive(
         progress=progress,
     )
     return model, history
+
+
+def _contrastive_history(saved: dict) -> ContrastiveHistory:
+    """A :class:`ContrastiveHistory` from its checkpointed ``dataclasses.asdict`` form."""
+    return ContrastiveHistory(**{**saved, "probe": TrainHistory(**saved["probe"])})
+
+
+def _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val_clips, history, saved, *, epochs, batch_size,
+                     patience, seed, temporal_augmentation, temperature, progress, start) -> tuple[int, Sequence[Clip]]:
+    """Epochs ``start …`` of :func:`train_contrastive`'s stage 1; restores the best backbone.
+
+    Returns the last epoch run and its clips (the linear probe trains on them).
+    """
+    best_loss, wait = (saved["best_loss"], saved["wait"]) if saved else (float("inf"), 0)
+    best_state = saved["best_state"] if saved else copy.deepcopy(model.state_dict())
+    project = _Projection(model, head)
+    trained = run.distributed(project)
+    last_epoch, clips = start - 1, clips_for(max(start - 1, 0))
+    for epoch in tqdm(range(start, epochs), desc="supcon", disable=not progress, leave=False):
+        clips = clips_for(epoch)
+        project.train()
+        loss_sum = 0.0
+        for idx in _batches(len(clips), batch_size, generator):
+            with run.autocast():
+                loss = _supcon_batch(trained, [clips[i] for i in idx], rng, temporal_augmentation, temperature, run)
+            run.step(loss, optimizer)
+            loss_sum += loss.item() * len(idx)
+        val_loss = _supcon_eval(project, val_clips, batch_size, seed + 1, temporal_augmentation, temperature)
+        history.train_loss.append(loss_sum / len(clips))
+        history.val_loss.append(val_loss)
+        last_epoch = epoch
+        improved, wait = _early_stopping_step(val_loss, best_loss, wait)
+        if improved:
+            best_loss, history.best_epoch = val_loss, epoch
+            best_state = copy.deepcopy(model.state_dict())
+        elif wait >= patience:
+            break
+        state = {"history": dataclasses.asdict(history), "best_loss": best_loss, "wait": wait, "best_state": best_state}
+        run.checkpoint(epoch, state)
+    model.load_state_dict(best_state)
+    return last_epoch, clips

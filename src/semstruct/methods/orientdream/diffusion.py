@@ -39,6 +39,7 @@ from tqdm.auto import tqdm
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding
 from semstruct.methods.orientdream.unet import ConditionalUNet
 from semstruct.nn.text_encoder import TextEncoder
+from semstruct.nn.training_run import TrainingRun
 
 __all__ = [
     "BETA_SCHEDULES",
@@ -406,6 +407,24 @@ class DiffusionTrainSettings:
         return NoiseSchedule(self.timesteps, self.beta_schedule, prediction=self.prediction)
 
 
+class _DenoisingLoss(nn.Module):
+    """The Eq. (4.5) loss of one batch, as one module holding every trained network (the module DDP wraps)."""
+
+    def __init__(self, unet, text_encoder, orientation, schedule: NoiseSchedule, train_text_encoder: bool) -> None:
+        super().__init__()
+        self.unet, self.text_encoder, self.orientation = unet, text_encoder, orientation
+        self.schedule, self.train_text_encoder = schedule, train_text_encoder
+
+    def forward(self, x0, t, noise, ids, poses, camera) -> torch.Tensor:
+        with torch.set_grad_enabled(self.train_text_encoder):
+            context, mask = self.text_encoder(ids)
+        if self.orientation is not None:
+            context = self.orientation.condition(context, poses)
+        x_t = self.schedule.q_sample(x0, t, noise)
+        output = self.unet(x_t, t, context, mask, camera)
+        return F.mse_loss(output.float(), self.schedule.target(x0, noise, t))
+
+
 def train_diffusion(
     unet: ConditionalUNet,
     text_encoder: TextEncoder,
@@ -482,11 +501,8 @@ def train_diffusion(
     if text_encoder.dim != unet.config.context_dim:
         raise ValueError(f"text_encoder.dim ({text_encoder.dim}) must equal the UNet's context_dim ({unet.config.context_dim})")
 
-    device = next(unet.parameters()).device
-    x_all = x_all.to(device=device, dtype=torch.float32)
-    ids_all = text_encoder.tokenizer.encode(list(captions)).to(device)
-    empty = text_encoder.tokenizer.encode([""]).to(device)
-    schedule = settings.noise_schedule()
+    x_all = x_all.to(dtype=torch.float32)
+    ids_all = text_encoder.tokenizer.encode(list(captions))
     gen = torch.Generator().manual_seed(settings.seed)
     torch.manual_seed(settings.seed)  # dropout inside the modules
 
@@ -495,36 +511,51 @@ def train_diffusion(
         modules.append(text_encoder)
     params = [p for m in modules for p in m.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=settings.lr)
-    for m in modules:
-        m.train()
-    text_encoder.train(settings.train_text_encoder)
-
-    rows = []
-    start = time.perf_counter()
-    bar = tqdm(range(settings.steps), desc="diffusion", disable=not progress)
-    for step in bar:
-        idx = torch.randint(n, (settings.batch_size,), generator=gen)
-        drop = torch.rand(settings.batch_size, generator=gen) < settings.p_uncond
-        t = torch.randint(schedule.timesteps, (settings.batch_size,), generator=gen)
-        noise = torch.randn((settings.batch_size, *x_all.shape[1:]), generator=gen).to(device)
-        idx_d, t = idx.to(device), t.to(device)
-        ids = torch.where(drop.to(device)[:, None], empty, ids_all[idx_d])
-        with torch.set_grad_enabled(settings.train_text_encoder):
-            context, mask = text_encoder(ids)
-        if orientation is not None:
-            context = orientation.condition(context, poses[idx])
-        x_t = schedule.q_sample(x_all[idx_d], t, noise)
-        output = unet(x_t, t, context, mask, None if camera is None else camera[idx].to(device))
-        loss = F.mse_loss(output, schedule.target(x_all[idx_d], noise, t))
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if settings.grad_clip is not None:
-            nn.utils.clip_grad_norm_(params, settings.grad_clip)
-        opt.step()
-        rows.append((step, loss.item(), time.perf_counter() - start))
-        if step % 50 == 0:
-            bar.set_postfix(loss=f"{rows[-1][1]:.4f}")
+    run = TrainingRun("diffusion", settings, (x_all, list(captions), poses, camera), code=__name__)
+    tracked = {"unet": unet, "text_encoder": text_encoder} | ({"orientation": orientation} if orientation is not None else {})
+    run.track(modules=tracked, optimizers={"adam": opt}, generators={"batches": gen})
+    status, done, rows = run.restore()
+    rows = [tuple(r) for r in rows] if rows is not None else []
+    if status != "finished":
+        _fit(run, unet, text_encoder, orientation, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress)
     for m in (unet, text_encoder, orientation):
         if m is not None:
             m.eval()
     return pd.DataFrame(rows, columns=["step", "loss", "seconds"])
+
+
+def _fit(run, unet, text_encoder, orientation, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress) -> None:
+    """Steps ``done + 1 … steps − 1`` of :func:`train_diffusion`, appending ``(step, loss, seconds)`` to ``rows``."""
+    n = x_all.shape[0]
+    schedule = settings.noise_schedule()
+    modules: list[nn.Module] = [unet] + ([orientation] if orientation is not None else [])
+    if settings.train_text_encoder:
+        modules.append(text_encoder)
+    loss_module = run.distributed(
+        _DenoisingLoss(unet, text_encoder, orientation, schedule, settings.train_text_encoder), find_unused_parameters=True
+    )
+    device = run.device
+    empty = text_encoder.tokenizer.encode([""])
+    for m in modules:
+        m.train()
+    text_encoder.train(settings.train_text_encoder)
+
+    start = time.perf_counter() - (rows[-1][2] if rows else 0.0)
+    mine, weight = run.shard(settings.batch_size), run.weight(settings.batch_size)
+    bar = tqdm(range(done + 1, settings.steps), desc="diffusion", disable=not progress)
+    for step in bar:
+        # The global batch is drawn on every rank; each rank trains on its rows of it.
+        idx = torch.randint(n, (settings.batch_size,), generator=gen)[mine]
+        drop = (torch.rand(settings.batch_size, generator=gen) < settings.p_uncond)[mine]
+        t = torch.randint(schedule.timesteps, (settings.batch_size,), generator=gen)[mine]
+        noise = torch.randn((settings.batch_size, *x_all.shape[1:]), generator=gen)[mine]
+        ids = torch.where(drop[:, None], empty, ids_all[idx])
+        batch = [x_all[idx], t, noise, ids, None if poses is None else poses[idx], None if camera is None else camera[idx]]
+        with run.autocast():
+            loss = loss_module(*(None if b is None else b.to(device) for b in batch)) * weight
+        run.step(loss, opt, clip=settings.grad_clip, parameters=params)
+        rows.append((step, run.total(loss.item()) / run.world_size, time.perf_counter() - start))
+        if step % 50 == 0:
+            bar.set_postfix(loss=f"{rows[-1][1]:.4f}")
+        run.checkpoint(step, rows)
+    run.finish(settings.steps - 1, rows)

@@ -1,0 +1,57 @@
+"""Tests of semstruct.core.runtime and semstruct.core.source_digest."""
+
+import pytest
+import torch
+
+from semstruct.core import source_digest
+from semstruct.core.runtime import Runtime, RuntimeUnavailable, current, environment, resolve_device
+
+
+def test_environment_round_trips_through_current(monkeypatch, tmp_path):
+    for name, value in environment("cpu", "bf16-mixed", 1, tmp_path, 5.0).items():
+        monkeypatch.setenv(name, value)
+    threads = torch.get_num_threads()
+    try:
+        runtime = current()
+    finally:
+        torch.set_num_threads(threads)
+    assert runtime == Runtime(device="cpu", precision="bf16-mixed", threads=1, checkpoints=tmp_path, checkpoint_every_s=5.0)
+
+
+def test_autocast_follows_the_precision():
+    a = torch.randn(4, 4)
+    with Runtime(precision="bf16-mixed").autocast():
+        assert (a @ a).dtype == torch.bfloat16
+    with Runtime(precision="32").autocast():
+        assert (a @ a).dtype == torch.float32
+
+
+def test_devices_and_precisions_this_machine_lacks_are_refused(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu"
+    with pytest.raises(RuntimeUnavailable, match="torch sees no CUDA device"):
+        resolve_device("cuda:0")
+    with pytest.raises(RuntimeUnavailable, match="is not a device"):
+        resolve_device("cuda0")
+    with pytest.raises(RuntimeUnavailable, match="needs a CUDA device"):
+        Runtime(device="cpu", precision="16-mixed")
+
+
+def test_code_digest_covers_the_import_closure(tmp_path, monkeypatch):
+    package = tmp_path / "semstruct"
+    (package / "sub").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "sub" / "__init__.py").write_text("")
+    (package / "sub" / "loop.py").write_text("from semstruct.sub.net import Net\nfrom . import helper\n")
+    (package / "sub" / "net.py").write_text("class Net: pass\n")
+    (package / "sub" / "helper.py").write_text("x = 1\n")
+    (package / "sub" / "plots.py").write_text("y = 1\n")
+    monkeypatch.setattr(source_digest, "_PACKAGE_ROOT", package)
+    digest = source_digest.code_digest.__wrapped__
+    before = digest("semstruct.sub.loop")
+    (package / "sub" / "plots.py").write_text("y = 2\n")  # not imported by the loop
+    assert digest("semstruct.sub.loop") == before
+    for changed in ("net.py", "helper.py"):
+        (package / "sub" / changed).write_text("# edited\n")
+        assert digest("semstruct.sub.loop") != before
+        before = digest("semstruct.sub.loop")
