@@ -5,7 +5,7 @@ BIN := $(CURDIR)/$(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 export PATH := $(BIN):$(PATH)
 
-.PHONY: venv repro smoke test test-kernels lab bench
+.PHONY: venv repro smoke test test-kernels lab bench plan gpu-check
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -46,3 +46,12 @@ lab: venv
 ## Speed and accuracy benchmarks against the peer implementations.
 bench: venv
 	@set -e; for b in benchmarks/bench_*.py; do echo "== $$b"; python $$b; done
+
+## What the paper profile's trainings would cost on this machine, for 1, 2 and 8 processes.
+plan: venv
+	semstruct plan --profile paper --nproc 1 2 8
+
+## On a CUDA machine: a few paper-sized steps of each probed training in bf16; the losses must be
+## finite and fall and the parameters sit on the GPU.
+gpu-check: venv
+	semstruct plan --profile paper --steps 6 --check

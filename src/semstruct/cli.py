@@ -3,6 +3,11 @@
     semstruct run <chapter> [--profile P] [--root DIR]   execute one chapter notebook
     semstruct run all [--profile P]                      every chapter, then the report
     semstruct report [--root DIR]                        render reports/README.md
+    semstruct train <chapter> [--nproc N] [--profile P] [--torchrun-args "..."]
+                                                         a chapter under torchrun: its trainings
+                                                         in DDP, checkpoints for the next run
+    semstruct plan [--profile P] [--nproc N] [--steps K] [--check]
+                                                         time and memory of the profile's trainings
     semstruct synth room --out DIR [--seed S] [--frames N] [--width W] [--height H]
                                                          one generated room as a ScanNet raw export
     semstruct cuts VIDEO [--model PATH] [--out JSON] [--plot PNG] [--snap START,END] [--force]
@@ -50,6 +55,64 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    import shlex
+    import subprocess
+
+    from semstruct.config import chapter_params, load_params_file, runtime_params
+
+    root = input_dir("--root", args.root)
+    writable_dir("--root", args.root, root / "reports")
+    raw = load_params_file(root / "params.yaml")
+    active, _ = chapter_params(raw, args.chapter, args.profile, root)
+    runtime_params(raw, active, root)  # a device this machine lacks stops here, before any process starts
+    torchrun = shlex.split(args.torchrun_args or "")
+    command = [sys.executable, "-m", "torch.distributed.run", f"--nproc-per-node={args.nproc}", *torchrun,
+               "-m", "semstruct.cli", "run", args.chapter, "--root", str(root), "--profile", active]
+    print("semstruct train:", shlex.join(command), flush=True)
+    return subprocess.call(command)
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import os
+
+    from semstruct.chapters.plan import PROBED, probe_trainings
+    from semstruct.config import chapter_params, load_params_file, runtime_params
+    from semstruct.core.runtime import Runtime, environment
+
+    root = input_dir("--root", args.root)
+    raw = load_params_file(root / "params.yaml")
+    profile = args.profile or raw.get("profile", "default")
+    values = runtime_params(raw, profile, root)
+    if args.check and not values["device"].startswith("cuda"):
+        raise UsageError("--check", "(the GPU check)", f"runtime.device resolves to {values['device']!r} here, not CUDA")
+    runtime = Runtime(device=values["device"], precision=values["precision"], threads=values["threads"])
+    os.environ.update(environment(runtime.device, runtime.precision, runtime.threads, None))
+    os.environ.pop("SEMSTRUCT_CHECKPOINTS", None)
+    runtime.apply_threads()
+    print(f"profile {profile}: {runtime.device}, precision {runtime.precision}, {args.steps} steps per training")
+    total = {n: 0.0 for n in args.nproc}
+    for chapter, probe in PROBED.items():
+        _, params = chapter_params(raw, chapter, profile, root)
+        model = CHAPTERS[chapter].params_model.model_validate(params)
+        for p in probe_trainings(chapter, model, runtime, steps=args.steps, check=args.check):
+            estimates = ", ".join(f"{n} proc {_duration(p.estimate_s(n))}" for n in args.nproc)
+            print(f"  {chapter:16s} {p.training}: {p.steps} steps × {p.seconds_per_step * 1e3:.0f} ms "
+                  f"= {estimates}; peak {p.peak_memory_mb:.0f} MiB on {p.device}")
+            for n in args.nproc:
+                total[n] += p.estimate_s(n)
+    print("  total (probed trainings): " + ", ".join(f"{n} proc {_duration(s)}" for n, s in total.items()))
+    unprobed = sorted(set(CHAPTERS) - set(PROBED))
+    print(f"  not probed: {', '.join(unprobed)}")
+    if args.check:
+        print("gpu check passed: finite, falling losses; parameters on", runtime.device)
+    return 0
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from semstruct.report.readme import write_readme
 
@@ -71,6 +134,10 @@ def _integer(text: str, minimum: int, kind: str) -> int:
 
 def _positive(text: str) -> int:
     return _integer(text, 1, "positive")
+
+
+def _at_least_two(text: str) -> int:
+    return _integer(text, 2, "at least 2")
 
 
 def _seed(text: str) -> int:
@@ -188,6 +255,23 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--root", default=".", help="repository root (default: current directory)")
     run.add_argument("--params", default=None, help="parameter file (default: <root>/params.yaml)")
     run.set_defaults(func=_cmd_run)
+
+    train = sub.add_parser("train", help="run a chapter under torchrun: DDP trainings whose checkpoints the next run loads")
+    train.add_argument("chapter", choices=list(CHAPTERS))
+    train.add_argument("--nproc", type=_positive, default=1, help="processes on this node (GPUs, or CPU processes with gloo)")
+    train.add_argument("--profile", choices=PROFILES, help="override the profile of params.yaml")
+    train.add_argument("--root", default=".", help="repository root (default: current directory)")
+    train.add_argument("--torchrun-args", default=None, metavar="ARGS",
+                       help='more torchrun arguments, e.g. "--nnodes 2 --node-rank 0 --rdzv-endpoint HOST:PORT"')
+    train.set_defaults(func=_cmd_train)
+
+    plan = sub.add_parser("plan", help="time a few steps of each probed training at a profile's sizes")
+    plan.add_argument("--profile", choices=PROFILES, help="the profile to size (default: params.yaml's)")
+    plan.add_argument("--nproc", type=_positive, nargs="+", default=[1], help="process counts to estimate for (DDP)")
+    plan.add_argument("--steps", type=_at_least_two, default=4, help="timed steps per training (the first is warm-up)")
+    plan.add_argument("--check", action="store_true", help="the GPU check: needs CUDA; losses must be finite and fall")
+    plan.add_argument("--root", default=".", help="repository root (default: current directory)")
+    plan.set_defaults(func=_cmd_plan)
 
     report = sub.add_parser("report", help="render reports/README.md from every chapter's claims")
     report.add_argument("--root", default=".", help="repository root (default: current directory)")

@@ -125,13 +125,17 @@ def run_chapter(
     if not notebook_in.is_file():
         raise FileNotFoundError(f"{notebook_in}: chapter notebook not found")
 
-    out = output_dir(root, chapter)
+    # Under torchrun (`semstruct train`) every rank runs the notebook, its trainings in DDP;
+    # rank 0 writes the chapter's outputs, the others a scratch copy that is removed.
+    rank = int(os.environ.get("RANK", "0"))
+    checkpoints = output_dir(root, chapter) / CHECKPOINTS
+    out = output_dir(root, chapter) if rank == 0 else root / "reports" / ".ranks" / chapter / f"rank{rank}"
     _fresh_dir(out)
     notebook_out = out / f"{chapter}.ipynb"
     injected: dict[str, Any] = {**params, "profile": active, "output_dir": str(out.relative_to(root))}
     started = time.perf_counter()
     kernel_env = environment(
-        runtime["device"], runtime["precision"], runtime["threads"], out / CHECKPOINTS, runtime["checkpoint_every_s"]
+        runtime["device"], runtime["precision"], runtime["threads"], checkpoints, runtime["checkpoint_every_s"]
     )
     try:
         with _environment(kernel_env):
@@ -152,7 +156,12 @@ def run_chapter(
             (out / name).unlink(missing_ok=True)
         (out / "FAILED.txt").write_text(message + "\n\n" + "".join(err.traceback) + "\n")
         raise ChapterFailed(message) from None
+    finally:
+        if rank:
+            shutil.rmtree(out, ignore_errors=True)
     seconds = time.perf_counter() - started
+    if rank:
+        return RunResult(chapter, active, notebook_out, seconds)
     missing = [name for name in COMPLETION_FILES[1:] if not (out / name).is_file()]
     if missing:
         raise ChapterFailed(f"{chapter}: the notebook finished without writing {', '.join(missing)} in {out}")

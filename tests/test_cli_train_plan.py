@@ -1,0 +1,45 @@
+"""Tests of ``semstruct plan`` and ``semstruct train`` through the installed command."""
+
+import re
+import shutil
+
+import pytest
+import yaml
+from repo_tools import run_tool
+
+
+@pytest.fixture()
+def repo(tmp_path, repo_root):
+    shutil.copy(repo_root / "params.yaml", tmp_path / "params.yaml")
+    return tmp_path
+
+
+@pytest.mark.trains
+def test_plan_times_each_probed_training_per_process_count(repo):
+    result = run_tool("semstruct", "plan", "--profile", "smoke", "--steps", "2", "--nproc", "1", "2", "--root", str(repo), cwd=repo)
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if "steps ×" in line]
+    assert [line.split()[0] for line in lines] == ["ch4_orientdream", "ch4_orientdream", "ch6_cuts"]
+    for line in lines:
+        one, two = (float(x) for x in re.findall(r"(\d+\.\d) min", line))
+        assert one > 0 and abs(two - one / 2) <= 0.1  # ideal DDP scaling of the same step time
+    assert "not probed: ch2_uniplane" in result.stdout
+
+
+def test_gpu_check_needs_cuda(repo):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA device is present: the check itself runs in make gpu-check")
+    result = run_tool("semstruct", "plan", "--check", "--root", str(repo), cwd=repo)
+    assert result.returncode == 2
+    assert "--check (the GPU check): runtime.device resolves to 'cpu' here, not CUDA" in result.stderr
+
+
+def test_train_refuses_a_device_this_machine_lacks_before_starting_processes(repo):
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["runtime"]["device"] = "cuda:3"
+    (repo / "params.yaml").write_text(yaml.safe_dump(params))
+    result = run_tool("semstruct", "train", "ch4_orientdream", "--nproc", "2", "--root", str(repo), cwd=repo)
+    assert result.returncode == 2 and "torch.distributed.run" not in result.stdout
+    assert result.stderr.startswith("semstruct train: runtime.device = 'cuda:3'")
