@@ -32,10 +32,11 @@ import hashlib
 import json
 import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -49,6 +50,7 @@ from semstruct.core.source_digest import code_digest
 __all__ = ["TrainingRun", "fingerprint", "FORMAT"]
 
 FORMAT = "semstruct-training-checkpoint-1"
+T = TypeVar("T")
 
 
 def _feed(digest: "hashlib._Hash", item: Any) -> None:
@@ -224,6 +226,25 @@ class TrainingRun:
             raise ValueError(f"a batch of {n} rows cannot be split over {world} processes")
         bounds = np.linspace(0, n, world + 1).round().astype(int) if n % world else np.arange(world + 1) * (n // world)
         return slice(int(bounds[rank]), int(bounds[rank + 1]))
+
+    def share(self, items: Sequence[T]) -> list[T]:
+        """This rank's items of a schedule that trains one item per step (a fragment, a cloud).
+
+        Rank ``r`` of ``W`` takes items ``r, r + W, …``: each step trains ``W`` items, one
+        per process. The ranks may get unequal counts: run the loop inside
+        :meth:`joined`. With one process: ``items`` itself.
+        """
+        return list(items) if self.world_size == 1 else list(items[self.rank :: self.world_size])
+
+    def joined(self, module: nn.Module):
+        """DDP's context for uneven inputs around a loop over :meth:`share` (a no-op with one process).
+
+        A process that runs out of items first keeps taking part in the others' gradient
+        all-reduces; the gradients are averaged over the processes still training.
+        """
+        if not isinstance(module, nn.parallel.DistributedDataParallel):
+            return nullcontext()
+        return module.join(divide_by_initial_world_size=False)
 
     def weight(self, n: int) -> float:
         """The factor on this rank's mean loss that makes DDP's average the global batch's mean.

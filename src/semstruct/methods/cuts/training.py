@@ -298,7 +298,19 @@ def train_classifier(
     if not train_clips or not val_clips:
         raise ValueError("train_clips and val_clips must be non-empty")
     params = model.r3d.fc.parameters() if linear_probe else model.parameters()
-    if not linear_probe:
+    optimizer = torch.optim.SGD(params, lr=lr, momentum=momentum)
+    generator = torch.Generator().manual_seed(seed)
+    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience,
+              "seed": seed, "linear_probe": linear_probe}
+    # The key takes the weights before the input statistics are fitted and the clips before the
+    # probe embeds them: both are float reductions whose last bits follow the thread count.
+    run = TrainingRun("cut_probe" if linear_probe else "cut_xe", config, (train_clips, val_clips), code=__name__)
+    run.track(modules={"model": model}, optimizers={"sgd": optimizer}, generators={"batches": generator})
+    status, last_epoch, saved = run.restore()
+    history = TrainHistory(**saved["history"]) if saved else TrainHistory()
+    if status == "finished":
+        return model, history
+    if not linear_probe and status == "fresh":
         model.fit_input_normalization(train_clips)
     if linear_probe:
         train_clips = _embed_clips(model, train_clips, batch_size)
@@ -306,16 +318,6 @@ def train_classifier(
         logits_fn: Callable = lambda batch: model.r3d.fc(batch["features"])  # noqa: E731
     else:
         logits_fn = model
-    optimizer = torch.optim.SGD(params, lr=lr, momentum=momentum)
-    generator = torch.Generator().manual_seed(seed)
-    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience,
-              "seed": seed, "linear_probe": linear_probe}
-    run = TrainingRun("cut_probe" if linear_probe else "cut_xe", config, (train_clips, val_clips), code=__name__)
-    run.track(modules={"model": model}, optimizers={"sgd": optimizer}, generators={"batches": generator})
-    status, last_epoch, saved = run.restore()
-    history = TrainHistory(**saved["history"]) if saved else TrainHistory()
-    if status == "finished":
-        return model, history
     best_loss, wait = (saved["best_loss"], saved["wait"]) if saved else (float("inf"), 0)
     best_state = saved["best_state"] if saved else copy.deepcopy(model.state_dict())
     trained = run.distributed(model.r3d.fc if linear_probe else model)
@@ -493,7 +495,6 @@ def train_contrastive(
     Returns the model (modified in place) and its :class:`ContrastiveHistory`.
     """
     clips_for: Callable[[int], Sequence[Clip]] = train_clips if callable(train_clips) else (lambda _: train_clips)
-    model.fit_input_normalization(clips_for(0))
     head = ProjectionHead(model.r3d.feat_dim, projection_dim)
     params = [p for name, p in model.named_parameters() if not name.startswith("r3d.fc.")]
     optimizer = torch.optim.SGD([*params, *head.parameters()], lr=lr, momentum=momentum)
@@ -506,6 +507,8 @@ def train_contrastive(
               numpy_rngs={"views": rng})
     status, last_epoch, saved = run.restore()
     history = _contrastive_history(saved["history"]) if saved else ContrastiveHistory()
+    if status == "fresh":  # after the key: see train_classifier
+        model.fit_input_normalization(clips_for(0))
     if status == "finished":
         clips = clips_for(max(last_epoch, 0))
     else:
@@ -544,7 +547,7 @@ def _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val
     best_loss, wait = (saved["best_loss"], saved["wait"]) if saved else (float("inf"), 0)
     best_state = saved["best_state"] if saved else copy.deepcopy(model.state_dict())
     project = _Projection(model, head)
-    trained = run.distributed(project)
+    trained = run.distributed(project, find_unused_parameters=True)  # r3d.fc: the classifier, not in the embedding
     last_epoch, clips = start - 1, clips_for(max(start - 1, 0))
     for epoch in tqdm(range(start, epochs), desc="supcon", disable=not progress, leave=False):
         clips = clips_for(epoch)

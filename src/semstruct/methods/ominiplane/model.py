@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from semstruct.geometry.planes import canonical_plane, fit_plane_lstsq
 from semstruct.geometry.ransac import ransac_plane
+from semstruct.nn.training_run import TrainingRun
 from semstruct.types.point_cloud import PointCloud
 
 
@@ -110,16 +111,17 @@ def matching_loss(
     prob = mask_logits.sigmoid()
     log_class = class_logits.log_softmax(dim=1)
     q = mask_logits.shape[1]
-    labels = torch.zeros(q, dtype=torch.long)
+    device = mask_logits.device
+    labels = torch.zeros(q, dtype=torch.long, device=device)
     loss_mask = mask_logits.sum() * 0.0
     if targets.shape[1]:
         cost_bce, cost_dice = _bce(mask_logits, targets), _dice(prob, targets)
         cost = cost_bce + cost_dice - log_class[:, 1:2].exp()
-        rows, cols = linear_sum_assignment(cost.detach().numpy())
-        rows_t, cols_t = torch.as_tensor(rows), torch.as_tensor(cols)
+        rows, cols = linear_sum_assignment(cost.detach().cpu().numpy())
+        rows_t, cols_t = torch.as_tensor(rows, device=device), torch.as_tensor(cols, device=device)
         labels[rows_t] = 1
         loss_mask = (cost_bce[rows_t, cols_t] + cost_dice[rows_t, cols_t]).mean()
-    weight = torch.tensor([no_object_weight, 1.0])
+    weight = torch.tensor([no_object_weight, 1.0], device=device)
     loss_class = nn.functional.nll_loss(log_class, labels, weight=weight)
     return loss_class + loss_mask
 
@@ -150,23 +152,33 @@ def train_query_net(
     optimiser = torch.optim.Adam(net.parameters(), lr=settings.lr)
     inputs = [point_features(c, n_semantic, use_normals=settings.use_normals) for c in clouds]
     targets = [instance_targets(c.plane_ids, settings.min_points) for c in clouds]
-    losses = []
     steps = [int(i) for _ in range(settings.epochs) for i in rng.permutation(len(clouds))]
-    for i in tqdm(steps, desc="training detection queries", disable=not progress):
-        mask_logits, class_logits = net(inputs[i])
-        loss = matching_loss(mask_logits, class_logits, targets[i])
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-        losses.append(loss.item())
+    run = TrainingRun("query_net", {"settings": settings, "n_semantic": n_semantic, "seed": seed}, (inputs, targets), code=__name__)
+    run.track(modules={"net": net}, optimizers={"adam": optimiser})
+    status, done, saved = run.restore()
+    losses = list(saved) if saved is not None else []
+    if status != "finished":
+        trained = run.distributed(net)
+        device = run.device
+        mine = run.share(steps)  # one cloud per process and step
+        with run.joined(trained):
+            for step in tqdm(range(done + 1, len(mine)), desc="training detection queries", disable=not progress):
+                with run.autocast():
+                    mask_logits, class_logits = trained(inputs[mine[step]].to(device))
+                    loss = matching_loss(mask_logits.float(), class_logits.float(), targets[mine[step]].to(device))
+                run.step(loss, optimiser)
+                losses.append(loss.item())
+                run.checkpoint(step, losses)
+        run.finish(len(mine) - 1, losses)
     return net.eval(), np.array(losses)
 
 
 @torch.no_grad()
 def predict_masks(net: PlaneQueryNet, cloud: PointCloud, n_semantic: int, *, use_normals: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(mask_prob (N, Q), plane_prob (Q,))`` of a trained network on one cloud."""
-    mask_logits, class_logits = net(point_features(cloud, n_semantic, use_normals=use_normals))
-    return mask_logits.sigmoid().numpy(), class_logits.softmax(dim=1)[:, 1].numpy()
+    device = next(net.parameters()).device
+    mask_logits, class_logits = net(point_features(cloud, n_semantic, use_normals=use_normals).to(device))
+    return mask_logits.sigmoid().cpu().numpy(), class_logits.softmax(dim=1)[:, 1].cpu().numpy()
 
 
 @dataclass(frozen=True, kw_only=True)

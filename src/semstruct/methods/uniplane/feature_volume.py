@@ -90,9 +90,10 @@ def feature_volume(
     Kf = _as_tensor(_feature_intrinsics(K, image_size, (w, h)), torch.float64)
     uv, valid = project_voxels(centers, Kf, _as_tensor(poses, torch.float64), (w, h))
     grid = torch.stack([2 * uv[..., 0] / max(w - 1, 1) - 1, 2 * uv[..., 1] / max(h - 1, 1) - 1], dim=-1)
-    grid = torch.where(valid[..., None], grid, torch.zeros_like(grid)).to(features.dtype)
+    # the projection runs in float64 on the CPU; the sampling where the features are
+    grid = torch.where(valid[..., None], grid, torch.zeros_like(grid)).to(device=features.device, dtype=features.dtype)
     sampled = F.grid_sample(features, grid[:, None], mode="bilinear", align_corners=True)[:, :, 0]  # (V, C, N)
-    mask = valid.to(features.dtype)[:, None]  # (V, 1, N)
+    mask = valid.to(device=features.device, dtype=features.dtype)[:, None]  # (V, 1, N)
     count = mask.sum(0)  # (1, N)
     denom = count.clamp_min(1.0)
     mean = (sampled * mask).sum(0) / denom

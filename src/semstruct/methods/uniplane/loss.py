@@ -9,6 +9,8 @@ binary mask loss (BCE + dice) and an L1 loss on the plane parameters. Track quer
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +58,13 @@ class FragmentTargets:
     normal: torch.Tensor
     offset: torch.Tensor
     center: torch.Tensor
+
+    def to(self, device: torch.device | str) -> FragmentTargets:
+        """The same targets with their tensors on ``device`` (``plane_ids`` stays a numpy array)."""
+        return FragmentTargets(**{
+            f.name: getattr(self, f.name).to(device) if isinstance(getattr(self, f.name), torch.Tensor) else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        })
 
 
 def fragment_targets(fragment: Fragment, scene_planes: np.ndarray, *, min_voxels: int = 5) -> FragmentTargets:
@@ -129,7 +138,7 @@ def hungarian_match(class_logits: torch.Tensor, mask_logits: torch.Tensor, masks
     """
     if masks.shape[1] == 0 or class_logits.shape[0] == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    rows, cols = linear_sum_assignment(matching_cost(class_logits, mask_logits, masks).detach().numpy())
+    rows, cols = linear_sum_assignment(matching_cost(class_logits, mask_logits, masks).detach().cpu().numpy())
     return rows.astype(np.int64), cols.astype(np.int64)
 
 
@@ -186,10 +195,11 @@ def mask_classification_loss(
     match : tuple[np.ndarray, np.ndarray]
         (queries, gts) index pairs
     """
-    q_idx, g_idx = (torch.as_tensor(a, dtype=torch.long) for a in match)
-    target = torch.ones(queries.class_logits.shape[0], dtype=torch.long)
+    device = queries.class_logits.device
+    q_idx, g_idx = (torch.as_tensor(a, dtype=torch.long, device=device) for a in match)
+    target = torch.ones(queries.class_logits.shape[0], dtype=torch.long, device=device)
     target[q_idx] = 0
-    weight = torch.tensor([1.0, no_object_weight])
+    weight = torch.tensor([1.0, no_object_weight], device=device)
     out = {"cls": F.cross_entropy(queries.class_logits, target, weight=weight)}
     zero = queries.mask_logits.sum() * 0.0
     if len(q_idx) == 0:

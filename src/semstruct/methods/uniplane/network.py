@@ -158,7 +158,7 @@ class UniPlaneNet(nn.Module):
 
     def voxels(self, fragment: Fragment) -> VoxelOutput:
         """Per-voxel predictions of one fragment (§2.3.1, §2.3.2 first paragraph)."""
-        feats = self.backbone(normalise_images(fragment.colors))
+        feats = self.backbone(normalise_images(fragment.colors).to(self.voxel_head.weight.device))
         height, width = fragment.colors.shape[1:3]
         volume, seen = feature_volume(
             feats, fragment.K, (width, height), fragment.poses, fragment.origin, fragment.dims, fragment.voxel_size, use_std=self.config.use_std
@@ -190,7 +190,8 @@ class UniPlaneNet(nn.Module):
             raise ValueError("this UniPlaneNet was built with use_queries=False")
         width = self.config.width
         keys = voxels.features.reshape(width, -1)[:, occupied].T  # (M, width)
-        centres = torch.as_tensor((fragment.centers()[occupied.numpy()] - grid_center(fragment)) / 2.0, dtype=torch.float32)
+        centres = torch.as_tensor((fragment.centers()[occupied.cpu().numpy()] - grid_center(fragment)) / 2.0, dtype=torch.float32)
+        centres = centres.to(keys.device)
         memory = keys + self.position(centres)
         queries = self.queries if track_queries is None else torch.cat([track_queries, self.queries])
         out = self.decoder(queries[None], memory[None])[0]  # (Q, width)

@@ -29,6 +29,7 @@ from semstruct.methods.uniplane.loss import (
 )
 from semstruct.methods.uniplane.network import UniPlaneConfig, UniPlaneNet
 from semstruct.nn.mnasnet import load_mnasnet_weights
+from semstruct.nn.training_run import TrainingRun
 from semstruct.types.fragments import Fragment, FragmentScene
 
 __all__ = ["UniPlaneTrainSettings", "train_uniplane", "fragment_loss"]
@@ -101,23 +102,51 @@ def train_uniplane(
         load_mnasnet_weights(net.backbone, settings.backbone_weights)
     optimiser = torch.optim.Adam(net.parameters(), lr=settings.lr)
     targets = [[fragment_targets(f, room.scene.planes, min_voxels=settings.min_plane_voxels) for f in room.fragments] for room in rooms]
-    rows = []
-    bar = tqdm(total=settings.epochs * sum(len(r.fragments) for r in rooms), desc="training UniPlane", disable=not progress)
-    for epoch in range(settings.epochs):
-        net.train()
-        start, terms = time.perf_counter(), []
-        for r in rng.permutation(len(rooms)):
-            track = None
-            for fragment, target in zip(rooms[r].fragments, targets[r]):
-                losses, track = fragment_loss(net, fragment, target, settings, track)
-                loss = sum(losses.values())
-                optimiser.zero_grad()
-                loss.backward()
-                optimiser.step()
-                terms.append({"loss": loss.item(), **{k: v.item() for k, v in losses.items()}})
-                bar.update()
-                bar.set_postfix(loss=f"{loss.item():.3f}")
-        seconds = time.perf_counter() - start
-        rows.append({"epoch": epoch, **pd.DataFrame(terms).mean().to_dict(), "seconds": seconds, "s_per_step": seconds / len(terms)})
-    bar.close()
+    inputs = ([[_fragment_key(f) for f in r.fragments] for r in rooms], targets)
+    run = TrainingRun("uniplane", {"settings": settings, "seed": seed}, inputs, code=__name__)
+    run.track(modules={"net": net}, optimizers={"adam": optimiser}, numpy_rngs={"rooms": rng})
+    status, last_epoch, saved = run.restore()
+    rows = list(saved) if saved is not None else []
+    if status != "finished":
+        loss_of = run.distributed(_FragmentLoss(net, settings))
+        device = run.device
+        n_steps = (settings.epochs - last_epoch - 1) * sum(len(r.fragments) for r in rooms)
+        bar = tqdm(total=n_steps, desc="training UniPlane", disable=not progress)
+        for epoch in range(last_epoch + 1, settings.epochs):
+            net.train()
+            start, terms = time.perf_counter(), []
+            # With several processes each takes every W-th room of the epoch's order.
+            with run.joined(loss_of):
+                for r in run.share(rng.permutation(len(rooms))):
+                    track = None
+                    for fragment, target in zip(rooms[r].fragments, targets[r]):
+                        with run.autocast():
+                            losses, track = loss_of(fragment, target.to(device), track)
+                            loss = sum(losses.values())
+                        run.step(loss, optimiser)
+                        terms.append({"loss": loss.item(), **{k: v.item() for k, v in losses.items()}})
+                        bar.update()
+                        bar.set_postfix(loss=f"{loss.item():.3f}")
+            seconds = time.perf_counter() - start
+            rows.append({"epoch": epoch, **pd.DataFrame(terms).mean().to_dict(), "seconds": seconds, "s_per_step": seconds / len(terms)})
+            run.checkpoint(epoch, rows)
+        bar.close()
+        run.finish(settings.epochs - 1, rows)
     return net.eval(), pd.DataFrame(rows)
+
+
+class _FragmentLoss(torch.nn.Module):
+    """:func:`fragment_loss` as the module DDP wraps."""
+
+    def __init__(self, net: UniPlaneNet, settings: UniPlaneTrainSettings) -> None:
+        super().__init__()
+        self.net, self.settings = net, settings
+
+    def forward(self, fragment: Fragment, targets: FragmentTargets, track: Track | None):
+        return fragment_loss(self.net, fragment, targets, self.settings, track)
+
+
+def _fragment_key(fragment: Fragment) -> list:
+    """What of a fragment the training reads, for the checkpoint key."""
+    return [fragment.colors, fragment.K, fragment.poses, fragment.origin, list(fragment.dims), fragment.voxel_size,
+            fragment.occupancy, fragment.tsdf, fragment.labels]
