@@ -29,6 +29,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from semstruct.nn.text_encoder import CaptionTokenizer, TextEncoder
+from semstruct.nn.training_run import TrainingRun
 from semstruct.nn.view_classifier import ConvEncoder, unit_images
 
 __all__ = ["ClipConfig", "ContrastiveClip", "contrastive_loss", "train_clip", "clip_score", "r_precision"]
@@ -118,13 +119,13 @@ class ContrastiveClip(nn.Module):
     def encode_images(self, images) -> torch.Tensor:
         """Eval-mode :meth:`embed_images` of uint8 renders ``(N, H, W, 3 or 4)`` or floats ``(N, 3, H, W)`` in ``[0, 1]``."""
         self.eval()
-        return self.embed_images(unit_images(images))
+        return self.embed_images(unit_images(images).to(self.logit_scale.device))
 
     @torch.no_grad()
     def encode_texts(self, texts: Sequence[str]) -> torch.Tensor:
         """Eval-mode :meth:`embed_ids` of ``texts``."""
         self.eval()
-        return self.embed_ids(self.tokenizer.encode(list(texts)))
+        return self.embed_ids(self.tokenizer.encode(list(texts)).to(self.logit_scale.device))
 
 
 def contrastive_loss(image_emb: torch.Tensor, text_emb: torch.Tensor, caption_ids: torch.Tensor, logit_scale: torch.Tensor) -> torch.Tensor:
@@ -198,23 +199,53 @@ def train_clip(
     model = ContrastiveClip(tokenizer, settings)
     opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     gen = torch.Generator().manual_seed(settings.seed)
-    rows, start = [], time.perf_counter()
-    model.train()
-    for epoch in tqdm(range(settings.epochs), desc="clip", disable=not progress):
-        order = torch.randperm(n, generator=gen)
-        total, batches = 0.0, 0
-        # A last batch of one pair has no negatives; it is dropped.
-        for idx in (b for b in order.split(settings.batch_size) if len(b) > 1):
-            loss = contrastive_loss(model.embed_images(x_all[idx]), model.embed_ids(ids_all[idx]), caption_ids[idx], model.logit_scale)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            with torch.no_grad():
-                model.logit_scale.clamp_(0.0, _MAX_LOGIT_SCALE)
-            total, batches = total + loss.item(), batches + 1
-        rows.append((epoch, total / batches, math.exp(-model.logit_scale.item()), time.perf_counter() - start))
+    run = TrainingRun("clip", settings, (x_all, list(captions)), code=__name__)
+    run.track(modules={"model": model}, optimizers={"adamw": opt}, generators={"batches": gen})
+    status, last_epoch, saved = run.restore()
+    rows = [tuple(r) for r in saved] if saved is not None else []
+    if status != "finished":
+        pairs, device = run.distributed(_PairEmbedding(model)), run.device
+        start = time.perf_counter() - (rows[-1][-1] if rows else 0.0)
+        model.train()
+        for epoch in tqdm(range(last_epoch + 1, settings.epochs), desc="clip", disable=not progress):
+            order = torch.randperm(n, generator=gen)
+            total, batches = 0.0, 0
+            # A last batch of one pair has no negatives; it is dropped.
+            for idx in (b for b in order.split(settings.batch_size) if len(b) > 1):
+                mine = idx[run.shard(len(idx))]
+                with run.autocast():
+                    image_emb, text_emb = pairs(x_all[mine].to(device), ids_all[mine].to(device))
+                    image_emb, text_emb = _gathered(run, image_emb.float()), _gathered(run, text_emb.float())
+                    loss = contrastive_loss(image_emb, text_emb, caption_ids[idx].to(device), model.logit_scale)
+                run.step(loss, opt)
+                with torch.no_grad():
+                    model.logit_scale.clamp_(0.0, _MAX_LOGIT_SCALE)
+                total, batches = total + loss.item(), batches + 1
+            rows.append((epoch, total / batches, math.exp(-model.logit_scale.item()), time.perf_counter() - start))
+            run.checkpoint(epoch, rows)
+        run.finish(settings.epochs - 1, rows)
     model.eval()
     return model, pd.DataFrame(rows, columns=["epoch", "loss", "temperature", "seconds"])
+
+
+class _PairEmbedding(nn.Module):
+    """Both towers of a :class:`ContrastiveClip` as one forward pass (the module DDP wraps)."""
+
+    def __init__(self, model: ContrastiveClip) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, x: torch.Tensor, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.model.embed_images(x), self.model.embed_ids(ids)
+
+
+def _gathered(run: TrainingRun, rows: torch.Tensor) -> torch.Tensor:
+    """Every rank's embeddings in rank order, with their gradients: the InfoNCE of the whole batch."""
+    if run.world_size == 1:
+        return rows
+    from torch.distributed.nn.functional import all_gather
+
+    return torch.cat(all_gather(rows))
 
 
 def clip_score(model, images, captions: Sequence[str]) -> np.ndarray:

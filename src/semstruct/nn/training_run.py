@@ -111,6 +111,7 @@ def fingerprint(*items: Any) -> str:
 class _Tracked:
     modules: dict[str, nn.Module] = field(default_factory=dict)
     optimizers: dict[str, torch.optim.Optimizer] = field(default_factory=dict)
+    schedulers: dict[str, Any] = field(default_factory=dict)
     generators: dict[str, torch.Generator] = field(default_factory=dict)
     numpy_rngs: dict[str, np.random.Generator] = field(default_factory=dict)
 
@@ -304,11 +305,16 @@ class TrainingRun:
         *,
         modules: Mapping[str, nn.Module],
         optimizers: Mapping[str, torch.optim.Optimizer] = {},
+        schedulers: Mapping[str, Any] = {},
         generators: Mapping[str, torch.Generator] = {},
         numpy_rngs: Mapping[str, np.random.Generator] = {},
     ) -> None:
-        """Name the objects whose state a checkpoint holds; their current weights become part of the key."""
-        self._tracked = _Tracked(dict(modules), dict(optimizers), dict(generators), dict(numpy_rngs))
+        """Name the objects whose state a checkpoint holds; their current weights become part of the key.
+
+        ``schedulers`` are learning-rate schedulers (anything with ``state_dict`` and
+        ``load_state_dict``).
+        """
+        self._tracked = _Tracked(dict(modules), dict(optimizers), dict(schedulers), dict(generators), dict(numpy_rngs))
         initial = {name: module.state_dict() for name, module in self._tracked.modules.items()}
         self._key = fingerprint(*self._identity, initial)[:16]
 
@@ -340,6 +346,7 @@ class TrainingRun:
         if not finished:
             state |= {
                 "optimizers": {name: opt.state_dict() for name, opt in t.optimizers.items()},
+                "schedulers": {name: sched.state_dict() for name, sched in t.schedulers.items()},
                 "scaler": None if self._scaler is None else self._scaler.state_dict(),
                 "torch_rng": torch.get_rng_state(),
                 "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
@@ -378,6 +385,8 @@ class TrainingRun:
             if status == "resumed":
                 for name, opt in t.optimizers.items():
                     opt.load_state_dict(state["optimizers"][name])
+                for name, sched in t.schedulers.items():
+                    sched.load_state_dict(state["schedulers"][name])
                 if self._scaler is not None and state["scaler"] is not None:
                     self._scaler.load_state_dict(state["scaler"])
                 torch.set_rng_state(state["torch_rng"])

@@ -31,6 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
+from semstruct.nn.training_run import TrainingRun
 from semstruct.types.procedural_object import CATEGORIES
 
 __all__ = [
@@ -246,24 +247,33 @@ def train_view_classifier(
     steps_per_epoch = -(-n // settings.batch_size)
     schedule = torch.optim.lr_scheduler.OneCycleLR(opt, settings.lr, total_steps=settings.epochs * steps_per_epoch)
     gen = torch.Generator().manual_seed(settings.seed)
-    rows, start = [], time.perf_counter()
-    model.train()
-    for epoch in tqdm(range(settings.epochs), desc="view classifier", disable=not progress):
-        order = torch.randperm(n, generator=gen)
-        totals = np.zeros(3)
-        for idx in order.split(settings.batch_size):
-            az_logits, cat_logits, _ = model(x_all[idx])
-            loss = F.cross_entropy(az_logits, bins[idx]) + F.cross_entropy(cat_logits, labels[idx])
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            schedule.step()
-            totals += (
-                loss.item() * len(idx),
-                (az_logits.argmax(1) == bins[idx]).sum().item(),
-                (cat_logits.argmax(1) == labels[idx]).sum().item(),
-            )
-        rows.append((epoch, *(totals / n), time.perf_counter() - start))
+    run = TrainingRun("view_classifier", settings, (x_all, bins, labels), code=__name__)
+    run.track(modules={"model": model}, optimizers={"adamw": opt}, schedulers={"one_cycle": schedule}, generators={"batches": gen})
+    status, last_epoch, saved = run.restore()
+    rows = [tuple(r) for r in saved] if saved is not None else []
+    if status != "finished":
+        trained, device = run.distributed(model), run.device
+        start = time.perf_counter() - (rows[-1][-1] if rows else 0.0)
+        model.train()
+        for epoch in tqdm(range(last_epoch + 1, settings.epochs), desc="view classifier", disable=not progress):
+            order = torch.randperm(n, generator=gen)
+            totals = np.zeros(3)
+            for idx in order.split(settings.batch_size):
+                mine = idx[run.shard(len(idx))]
+                x, az_true, cat_true = x_all[mine].to(device), bins[mine].to(device), labels[mine].to(device)
+                with run.autocast():
+                    az_logits, cat_logits, _ = trained(x)
+                    loss = F.cross_entropy(az_logits.float(), az_true) + F.cross_entropy(cat_logits.float(), cat_true)
+                run.step(loss * run.weight(len(idx)), opt)
+                schedule.step()
+                totals += (
+                    run.total(loss.item() * len(mine)),
+                    run.total((az_logits.argmax(1) == az_true).sum().item()),
+                    run.total((cat_logits.argmax(1) == cat_true).sum().item()),
+                )
+            rows.append((epoch, *(totals / n), time.perf_counter() - start))
+            run.checkpoint(epoch, rows)
+        run.finish(settings.epochs - 1, rows)
     model.eval()
     return model, pd.DataFrame(rows, columns=["epoch", "loss", "azimuth_accuracy", "category_accuracy", "seconds"])
 
@@ -308,7 +318,8 @@ def predict_views(model: ViewClassifier, images, batch_size: int = 256) -> dict[
     if len(x_all) == 0:
         raise ValueError("images must hold at least one image, got 0")
     model.eval()
-    az, cat, feats = (torch.cat(parts) for parts in zip(*(model(x) for x in x_all.split(batch_size))))
+    device = next(model.parameters()).device
+    az, cat, feats = (torch.cat(parts).cpu() for parts in zip(*(model(x.to(device)) for x in x_all.split(batch_size))))
     az_probs = az.softmax(1).double().numpy()
     theta = np.radians(bin_centres_deg(model.config.n_bins))
     mean = np.mod(np.degrees(np.arctan2(az_probs @ np.sin(theta), az_probs @ np.cos(theta))), 360.0)

@@ -49,4 +49,5 @@ def _ground(grounder: TextGrounder, x: torch.Tensor, text: str) -> np.ndarray:
     grounder.eval()
     if not len(x):
         return np.zeros((0, 4))
-    return np.concatenate([relevance_boxes(grounder(xb, ib)) for xb, ib in zip(x.split(64), ids.split(64))])
+    device = next(grounder.parameters()).device
+    return np.concatenate([relevance_boxes(grounder(xb.to(device), ib.to(device))) for xb, ib in zip(x.split(64), ids.split(64))])

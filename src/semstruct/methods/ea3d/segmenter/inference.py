@@ -60,10 +60,12 @@ def segment(
     masks = np.zeros((n, h, w), dtype=bool)
     idx = np.flatnonzero(prompts.valid)
     segmenter.eval()
+    device = next(segmenter.parameters()).device
     for start in range(0, len(idx), 64):
         chunk = idx[start : start + 64]
-        channels = segmenter.encode_prompts(prompts.size, **{prompts.kind: torch.from_numpy(prompts.coords[chunk]).float()})
-        logits = segmenter(x[chunk], channels)[:, None]
+        coords = torch.from_numpy(prompts.coords[chunk]).float().to(device)
+        channels = segmenter.encode_prompts(prompts.size, **{prompts.kind: coords})
+        logits = segmenter(x[chunk].to(device), channels)[:, None].cpu()
         if prompts.size != (h, w):
             logits = F.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
         masks[chunk] = (logits[:, 0] > 0).numpy()

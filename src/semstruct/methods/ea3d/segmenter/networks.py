@@ -99,7 +99,9 @@ class PartSegmenter(nn.Module):
         if (points is None) == (boxes is None):
             raise ValueError("encode_prompts needs exactly one of points or boxes")
         h, w = size
-        v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
+        device = (points if points is not None else boxes).device
+        axis = lambda n: torch.arange(n, dtype=torch.float32, device=device)  # noqa: E731
+        v, u = torch.meshgrid(axis(h), axis(w), indexing="ij")
         if points is not None:
             points = points.float()
             d2 = (u - points[:, 0, None, None]) ** 2 + (v - points[:, 1, None, None]) ** 2

@@ -22,6 +22,7 @@ from semstruct.methods.ea3d.segmenter._checks import _channels, _is_int, _positi
 from semstruct.methods.ea3d.segmenter.images import _check_images, _resize_images, _resize_labels, _unit_images
 from semstruct.methods.ea3d.segmenter.losses import _grouping_loss, _mask_loss
 from semstruct.methods.ea3d.segmenter.networks import PartSegmenter, TextGrounder
+from semstruct.nn.training_run import TrainingRun
 
 __all__ = ["SegmenterSettings", "train_part_segmenter"]
 
@@ -198,10 +199,29 @@ def train_part_segmenter(
     opt = torch.optim.AdamW(params, lr=settings.lr, weight_decay=settings.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(opt, settings.lr, total_steps=settings.steps, pct_start=0.15)
     rng = np.random.default_rng(settings.seed)
-    rows, start = [], time.perf_counter()
-    segmenter.train()
-    grounder.train()
-    for step in tqdm(range(settings.steps), desc="part segmenter", disable=not progress):
+    # Its batches mix point, box and text prompts over two losses, which have no exact split
+    # over processes: under torchrun every rank trains the same model whole (rank 0 writes it).
+    run = TrainingRun("part_segmenter", settings, (images, part_ids, [list(map(str, p)) for p in part_nouns]), code=__name__)
+    run.track(modules={"segmenter": segmenter, "grounder": grounder}, optimizers={"adamw": opt}, schedulers={"one_cycle": schedule},
+              numpy_rngs={"batches": rng})
+    status, done, saved = run.restore()
+    rows = [tuple(r) for r in saved] if saved is not None else []
+    if status != "finished":
+        _fit(run, segmenter, grounder, opt, schedule, rng, data, sizes, settings, done, rows, progress)
+        run.finish(settings.steps - 1, rows)
+    segmenter.eval()
+    grounder.eval()
+    history = pd.DataFrame(rows, columns=["step", "size", "segmenter_loss", "grounder_loss", "seconds"])
+    return segmenter, grounder, history
+
+
+def _fit(run, segmenter, grounder, opt, schedule, rng, data, sizes, settings, done, rows, progress) -> None:
+    """Steps ``done + 1 …`` of :func:`train_part_segmenter`, appending their history rows to ``rows``."""
+    device = run.device
+    segmenter.to(device).train()
+    grounder.to(device).train()
+    start = time.perf_counter() - (rows[-1][-1] if rows else 0.0)
+    for step in tqdm(range(done + 1, settings.steps), desc="part segmenter", disable=not progress):
         r = sizes[step % len(sizes)]
         x_r, lab_r, present, usable = data[r]
         b = max(1, round(settings.batch_size * (settings.image_size / r) ** 2))
@@ -210,26 +230,25 @@ def train_part_segmenter(
         masks = (lab_r[views] == nouns[:, None, None]).float()
         kinds = rng.choice(3, size=b, p=settings.prompt_mix)
         point, box, text = (np.flatnonzero(kinds == i) for i in range(3))
-        loss = seg_loss = grd_loss = torch.zeros(())
-        if len(point) + len(box):
-            prompts = []
-            if len(point):
-                clicks = _random_pixels(masks[point], settings.click_margin, rng)
-                prompts.append(segmenter.encode_prompts((r, r), points=clicks))
-            if len(box):
-                jitter = max(1, round(settings.box_jitter * r))
-                boxes = _mask_boxes(masks[box]) + torch.from_numpy(rng.integers(-jitter, jitter + 1, (len(box), 4))).float()
-                prompts.append(segmenter.encode_prompts((r, r), boxes=boxes.clamp(0, r - 1)))
-            seg = np.concatenate([point, box])
-            logits, embedding = segmenter.features(x_r[views[seg]], torch.cat(prompts))
-            seg_loss = _mask_loss(logits, masks[seg])
-            loss = seg_loss + settings.grouping_weight * _grouping_loss(embedding, lab_r[views[seg]])
-        if len(text):
-            grd_loss = _mask_loss(grounder(x_r[views[text]], nouns[text]), masks[text])
-            loss = loss + grd_loss
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        loss = seg_loss = grd_loss = torch.zeros((), device=device)
+        with run.autocast():
+            if len(point) + len(box):
+                prompts = []
+                if len(point):
+                    clicks = _random_pixels(masks[point], settings.click_margin, rng)
+                    prompts.append(segmenter.encode_prompts((r, r), points=clicks.to(device)))
+                if len(box):
+                    jitter = max(1, round(settings.box_jitter * r))
+                    boxes = _mask_boxes(masks[box]) + torch.from_numpy(rng.integers(-jitter, jitter + 1, (len(box), 4))).float()
+                    prompts.append(segmenter.encode_prompts((r, r), boxes=boxes.clamp(0, r - 1).to(device)))
+                seg = np.concatenate([point, box])
+                logits, embedding = segmenter.features(x_r[views[seg]].to(device), torch.cat(prompts))
+                seg_loss = _mask_loss(logits.float(), masks[seg].to(device))
+                loss = seg_loss + settings.grouping_weight * _grouping_loss(embedding.float(), lab_r[views[seg]].to(device))
+            if len(text):
+                grd_loss = _mask_loss(grounder(x_r[views[text]].to(device), nouns[text].to(device)).float(), masks[text].to(device))
+                loss = loss + grd_loss
+        run.step(loss, opt)
         schedule.step()
         rows.append((
             step, r,
@@ -237,10 +256,7 @@ def train_part_segmenter(
             grd_loss.item() if len(text) else np.nan,
             time.perf_counter() - start,
         ))
-    segmenter.eval()
-    grounder.eval()
-    history = pd.DataFrame(rows, columns=["step", "size", "segmenter_loss", "grounder_loss", "seconds"])
-    return segmenter, grounder, history
+        run.checkpoint(step, rows)
 
 
 def _random_pixels(masks: torch.Tensor, margin: int, rng: np.random.Generator) -> torch.Tensor:
