@@ -1,13 +1,17 @@
 """The workspace end to end: the runner, its failure modes, and `dvc repro` on a copy of the repository."""
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import nbformat
 import pytest
 import yaml
-from repo_tools import run_tool
+from repo_tools import BIN, REPO_ROOT, copy_repo, run_tool, tool_env
 
 def _semstruct(*args, cwd):
     return run_tool("semstruct", *args, cwd=cwd)
@@ -142,3 +146,38 @@ def test_an_edit_makes_only_the_stages_that_use_it_stale(smoke_repo):
         params.write_text(original)
     assert stale == {**EDITS, "params.yaml": {"ch6_cuts", "ch7_omniplane"}}
     assert _stale_stages(smoke_repo) == set()
+
+
+def _without_timing(value):
+    """A metrics tree without its wall-clock leaves (they differ between any two runs)."""
+    timing = ("time", "seconds", "ms_per", "_ms", "fps", "memory", "_mb")
+    if isinstance(value, dict):
+        return {k: _without_timing(v) for k, v in value.items() if not any(t in k.lower() for t in timing)}
+    return value
+
+
+@pytest.mark.slow
+def test_a_dvc_repro_killed_during_a_chapter_resumes_its_training(smoke_repo, tmp_path):
+    """SIGKILL to the whole `dvc repro` while §7.1 trains; the rerun resumes that training and ends as an uninterrupted run."""
+    repo = copy_repo(REPO_ROOT, tmp_path / "repo")
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["profile"] = "smoke"
+    params["runtime"]["checkpoint_every_s"] = 0  # a checkpoint after every step, so the kill finds one
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    chapter = repo / "reports" / "ch7_omniplane"
+    dvc = subprocess.Popen([str(BIN / "dvc"), "repro", "ch7_omniplane"], cwd=repo, env=tool_env(), start_new_session=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not list(chapter.glob("checkpoints/*/last.pt")) and dvc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(dvc.pid, signal.SIGKILL)
+    dvc.wait()
+    time.sleep(3)  # the orphaned kernel notices its parent is gone and exits
+    (killed,) = chapter.glob("checkpoints/*/last.pt")
+    assert not (chapter / "run.json").exists() and not (chapter / "metrics.json").exists()
+    rerun = run_tool("dvc", "repro", "ch7_omniplane", cwd=repo)
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert not killed.exists() and (killed.parent / "final.pt").is_file()  # the same training, resumed and finished
+    resumed = json.loads((chapter / "metrics.json").read_text())
+    uninterrupted = json.loads((smoke_repo / "reports" / "ch7_omniplane" / "metrics.json").read_text())
+    assert _without_timing(resumed) == _without_timing(uninterrupted)

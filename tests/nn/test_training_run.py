@@ -120,10 +120,12 @@ def test_a_finished_training_is_loaded_and_a_changed_parameter_retrains(tmp_path
     original = training_run.TrainingRun.step
     monkeypatch.setattr(training_run.TrainingRun, "step", lambda self, *a, **k: (steps_taken.append(1), original(self, *a, **k)))
     first = diffusion_job(6)
+    after_training = torch.get_rng_state()
     assert len(steps_taken) == 6
     again = diffusion_job(6)
     assert len(steps_taken) == 6, "the second run with the same configuration trained again"
     assert all(torch.equal(first[k], again[k]) for k in first)
+    assert torch.equal(torch.get_rng_state(), after_training), "what runs after a reused training would draw other numbers"
     longer = diffusion_job(7)
     assert len(steps_taken) == 13 and len(list(tmp_path.glob("diffusion-*/final.pt"))) == 2
 

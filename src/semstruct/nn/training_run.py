@@ -342,16 +342,18 @@ class TrainingRun:
             "finished": finished,
             "modules": {name: module.state_dict() for name, module in t.modules.items()},
             "extra": extra,
+            # also in a finished training's file: loading it leaves every random state where
+            # the training would have, so what runs after it does not depend on the reuse
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            "generators": {name: g.get_state() for name, g in t.generators.items()},
+            "numpy_rngs": {name: json.dumps(r.bit_generator.state) for name, r in t.numpy_rngs.items()},
         }
         if not finished:
             state |= {
                 "optimizers": {name: opt.state_dict() for name, opt in t.optimizers.items()},
                 "schedulers": {name: sched.state_dict() for name, sched in t.schedulers.items()},
                 "scaler": None if self._scaler is None else self._scaler.state_dict(),
-                "torch_rng": torch.get_rng_state(),
-                "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-                "generators": {name: g.get_state() for name, g in t.generators.items()},
-                "numpy_rngs": {name: json.dumps(r.bit_generator.state) for name, r in t.numpy_rngs.items()},
             }
         return state
 
@@ -367,7 +369,8 @@ class TrainingRun:
         -------
         tuple[str, int, Any]
             ``("finished", steps, extra)`` with the tracked modules holding the trained
-            weights (the loop returns ``extra`` as its result); ``("resumed", step,
+            weights and the random states as the training left them (the loop returns
+            ``extra`` as its result); ``("resumed", step,
             extra)`` with every tracked state as it was after ``step`` (the loop goes on
             at ``step + 1``); or ``("fresh", -1, None)``.
         """
@@ -389,13 +392,13 @@ class TrainingRun:
                     sched.load_state_dict(state["schedulers"][name])
                 if self._scaler is not None and state["scaler"] is not None:
                     self._scaler.load_state_dict(state["scaler"])
-                torch.set_rng_state(state["torch_rng"])
-                if state["cuda_rng"]:
-                    torch.cuda.set_rng_state_all(state["cuda_rng"])
-                for name, g in t.generators.items():
-                    g.set_state(state["generators"][name])
-                for name, r in t.numpy_rngs.items():
-                    r.bit_generator.state = json.loads(state["numpy_rngs"][name])
+            torch.set_rng_state(state["torch_rng"])
+            if state["cuda_rng"] and torch.cuda.is_available():
+                torch.cuda.set_rng_state_all(state["cuda_rng"])
+            for name, g in t.generators.items():
+                g.set_state(state["generators"][name])
+            for name, r in t.numpy_rngs.items():
+                r.bit_generator.state = json.loads(state["numpy_rngs"][name])
             return status, int(state["step"]), state["extra"]
         return "fresh", -1, None
 
