@@ -19,11 +19,11 @@ def test_plan_times_each_probed_training_per_process_count(repo):
     result = run_tool("semstruct", "plan", "--profile", "smoke", "--steps", "2", "--nproc", "1", "2", "--root", str(repo), cwd=repo)
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stdout.splitlines() if "steps ×" in line]
-    assert [line.split()[0] for line in lines] == ["ch4_orientdream", "ch4_orientdream", "ch6_cuts"]
+    assert [line.split()[0] for line in lines] == ["ch2_uniplane", "ch4_orientdream", "ch4_orientdream", "ch6_cuts"]
     for line in lines:
         one, two = (float(x) for x in re.findall(r"(\d+\.\d) min", line))
         assert one > 0 and abs(two - one / 2) <= 0.1  # ideal DDP scaling of the same step time
-    assert "not probed: ch2_uniplane" in result.stdout
+    assert "not probed: ch3_planarnerf, ch5_ea3d, ch7_omniplane, ch7_wireframes" in result.stdout
 
 
 def test_gpu_check_needs_cuda(repo):

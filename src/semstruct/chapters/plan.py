@@ -10,7 +10,9 @@ is a lower bound. With ``check=True`` it is the GPU check: the losses on the rep
 batch must be finite and fall, and the trained parameters must sit on the runtime's
 device.
 
-Probed: Chapter 4's base model and its three fine-tunes (Eq. (4.5)), Chapter 6's
+Probed: Chapter 2's four networks (one generated room at the profile's image and voxel
+size; the full UniPlane's step stands for each), Chapter 4's base model and its fine-tunes
+(Eq. (4.5)), Chapter 6's
 Table 6.1 rows (R3D-18, cross-entropy; a contrastive row costs about two such
 passes per step). The other chapters' trainings are not probed yet.
 """
@@ -148,7 +150,32 @@ def _cut_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
                           steps_per_row * passes, seconds, _peak_memory_mb(device), tuple(losses), device)]
 
 
+def _uniplane_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
+    """Ch. 2: the full UniPlane network (queries, feature std), one step per fragment of one generated room."""
+    import torch
+
+    from semstruct.chapters.ch2_uniplane import model_variants, uniplane_train_settings
+    from semstruct.data.synth.plane_fragments import fragment_settings, make_fragment_scene
+    from semstruct.methods.uniplane.training import train_uniplane
+
+    base, _ = fragment_settings(width=params.width, height=params.height, voxel_size=params.voxel_size,
+                                label_cutoff=params.label_cutoff, max_fragments=1, val_b_shape=None, val_b_furniture=None)
+    room = make_fragment_scene(0, np.random.default_rng((params.seed, 0)), base)
+    # the same walkthrough at a small image size and coarse voxels, to count its fragments
+    coarse = replace(base, width=32, height=24, voxel_size=max(params.voxel_size, 0.16), max_fragments=params.max_fragments)
+    per_room = len(make_fragment_scene(0, np.random.default_rng((params.seed, 0)), coarse).fragments)
+    variants = model_variants(params)
+    settings = replace(uniplane_train_settings(params, variants["uniplane"]), epochs=steps)  # one fragment: a step per epoch
+    torch.manual_seed(0)
+    net, history = train_uniplane([room], settings, seed=params.seed, progress=False)
+    device = str(next(net.parameters()).device)
+    total = params.epochs * params.n_train_rooms * per_room * len(variants)
+    return [TrainingProbe("ch2_uniplane", f"{len(variants)} networks of Table 2.3 ({per_room} fragments per room, UniPlane's step)",
+                          total, float(np.median(history.s_per_step.iloc[1:])), _peak_memory_mb(device), tuple(history.loss), device)]
+
+
 PROBED: dict[str, Callable[[Any, Any, int], list[TrainingProbe]]] = {
+    "ch2_uniplane": _uniplane_probes,
     "ch4_orientdream": _diffusion_probes,
     "ch6_cuts": _cut_probes,
 }
