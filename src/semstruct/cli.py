@@ -7,6 +7,8 @@
                                                          one generated room as a ScanNet raw export
     semstruct cuts VIDEO [--model PATH] [--out JSON] [--plot PNG] [--snap START,END] [--force]
                                                          where to cut in a video (§6.6, Fig. 6.9)
+    semstruct planes SCENE [--format F] [--method M] [--frames START:STOP:STEP] [--track] [--out DIR]
+                                                         planes of a real RGB-D sequence (Ch. 2, 3, §7.1)
 
 Every input and output path and every value is checked before the work starts; outputs
 are written under temporary names and renamed at the end, so a failed command leaves
@@ -170,6 +172,44 @@ def _cmd_cuts(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_PLANES_OUT = "planes_out"
+
+
+def _cmd_planes(args: argparse.Namespace) -> int:
+    from semstruct.chapters.real_scenes import (
+        LEARNED_WEIGHTS, RealSceneSettings, depth_agreement, learned_weights, load_scene, parse_frames, run_method,
+    )
+    from semstruct.chapters.real_scene_outputs import trajectory_errors, write_plane_outputs
+    from semstruct.data.formats.rgbd_scene import detect_format, read_rgbd_scene
+
+    folder = input_dir("SCENE", args.scene)
+    out = output_dir("--out", args.out)
+    if args.track and args.method != "planarnerf-ss":
+        raise UsageError("--track", args.method, "only planarnerf-ss tracks camera poses")
+    if args.method in LEARNED_WEIGHTS:
+        learned_weights(args.method, args.root)
+    layout = detect_format(folder) if args.format == "auto" else args.format
+    scene_check = read_rgbd_scene(folder, layout)
+    parse_frames(args.frames, len(scene_check.frame_ids))
+    if getattr(scene_check, "poses", None) is None:
+        raise UsageError("SCENE", args.scene, "has no camera poses (TUM without groundtruth.txt); the methods need them")
+    settings = RealSceneSettings(width=args.width)
+    scene = load_scene(folder, layout, args.frames, settings=settings)
+    print(f"{folder}: {layout}, {len(scene.frame_ids)} frames at {scene.views.frames[0].depth.shape[1]}x{scene.views.frames[0].depth.shape[0]}; {args.method}", file=sys.stderr)
+    mesh = run_method(args.method, scene, settings, track=args.track, progress=True)
+    metrics = depth_agreement(mesh, scene, settings) | trajectory_errors(mesh, scene)
+    write_plane_outputs(out, scene, mesh, metrics)
+    print(
+        f"{args.method}: {int(metrics['planes'])} planes, depth F-score {metrics['fscore']:.3f} at {settings.threshold * 100:g} cm, "
+        f"planar share {metrics['planar_share']:.2f}, {metrics['seconds_per_frame']:.2f} s/frame"
+        + (f", ATE {metrics['ate_rmse_m']:.3f} m ({metrics['ate_rmse_aligned_m']:.3f} m aligned)" if "ate_rmse_m" in metrics else "")
+    )
+    if mesh.note:
+        print(mesh.note)
+    print(f"-> {out}/planes.ply, planes.json, metrics.json, planes.rrd")
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line: the command, the argument, the problem."""
 
@@ -213,6 +253,20 @@ def build_parser() -> argparse.ArgumentParser:
     cuts.add_argument("--threshold", type=_probability, default=0.9, metavar="T", help="minimum score of a cut point, in [0, 1] (default: 0.9)")
     cuts.add_argument("--force", action="store_true", help="overwrite existing --out and --plot files")
     cuts.set_defaults(func=_cmd_cuts)
+
+    from semstruct.chapters.plane_methods import METHODS as PLANE_METHODS
+    from semstruct.data.formats.rgbd_scene import FORMATS as SCENE_FORMATS
+
+    planes = sub.add_parser("planes", help="planes of a real RGB-D sequence: planes.ply/json, metrics.json, planes.rrd")
+    planes.add_argument("scene", help="scene folder (ScanNet export, Replica, Neural RGB-D, TUM RGB-D or 7-Scenes layout)")
+    planes.add_argument("--format", choices=("auto", *SCENE_FORMATS), default="auto", help="layout of SCENE (default: detected)")
+    planes.add_argument("--method", choices=PLANE_METHODS, default="planarnerf-ss", help="plane method (default: planarnerf-ss, needs no labels)")
+    planes.add_argument("--frames", default=None, metavar="START:STOP:STEP", help="slice of the scene's frames (default: all)")
+    planes.add_argument("--track", action="store_true", help="planarnerf-ss: track the camera after the first frame; ATE against the scene's poses")
+    planes.add_argument("--width", type=_positive, default=160, help="working image width in pixels (default: 160)")
+    planes.add_argument("--root", default=".", help="repository root holding the chapters' trained networks (default: current directory)")
+    planes.add_argument("--out", default=DEFAULT_PLANES_OUT, help=f"output folder, new or empty (default: {DEFAULT_PLANES_OUT})")
+    planes.set_defaults(func=_cmd_planes)
     return parser
 
 

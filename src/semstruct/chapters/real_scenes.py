@@ -1,0 +1,420 @@
+"""Planes from a real RGB-D sequence: one call per method, scored against the input depth.
+
+The ``semstruct planes`` tool and the chapters' real-scene sections share this code:
+
+* :func:`load_scene` reads a scene folder (any layout of
+  :func:`~semstruct.data.formats.rgbd_scene.read_rgbd_scene`), picks frames by a
+  ``START:STOP:STEP`` slice and loads them at a working resolution;
+* :func:`run_method` runs one method on those frames and returns a plane-labelled mesh
+  (:class:`PlaneMesh`):
+
+  - ``planarnerf-ss`` — PlanarNeRF-SS (Ch. 3, needs no labels): the online loop with the
+    lightweight fitter and the memory bank, marching cubes over the field, culled to the
+    frames (§3.3–3.4); with ``track`` the poses after the first are tracked (§3.2);
+  - ``tsdf-ransac`` — the depth fused into a TSDF (:func:`~semstruct.geometry.plane_voxels.fuse_tsdf`),
+    meshed by marching cubes, and its oriented vertices split by sequential RANSAC
+    (Eqs. (7.5)–(7.6), PlanarRecon's Seq-RANSAC baseline);
+  - ``peac`` — PEAC planes of every frame's depth, merged across frames by PlanarRecon's
+    heuristic tracker (the "ESTDepth + PEAC" row of Table 2.1 with measured depth), shown
+    on the fused TSDF mesh: each mesh vertex takes the label of the nearest merged plane
+    point within 1.5 voxels;
+
+* :func:`depth_agreement` scores a mesh against the fused depth points (Acc, Comp, Prec,
+  Recall, F-score at ``threshold``, 2 cm down-sampling, as NeuralRecon's ``eval_mesh``)
+  and reports the planar share (vertices on a plane) and the plane count;
+* :func:`plane_table` lists each plane's ``(n, d)`` (least squares on its vertices,
+  Eq. (7.6)), area and vertex count.
+
+The learned methods of the chapters (``uniplane``, ``planarrecon``, ``ominiplane``) need the
+networks that Chapter 2 / §7.1 trained on synthetic rooms; :func:`learned_weights` names the
+file and how to make it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from semstruct.chapters.ch3_planarnerf import Ch3PlanarnerfParams, online_settings, tracking_settings
+from semstruct.chapters.plane_methods import GEOMETRIC_METHODS, LEARNED_WEIGHTS, METHODS
+from semstruct.data.formats.rgbd_scene import FORMATS, read_rgbd_scene, scene_views
+from semstruct.geometry.camera import backproject
+from semstruct.geometry.peac import peac_planes
+from semstruct.geometry.plane_voxels import fuse_tsdf
+from semstruct.geometry.planes import planes_from_labels
+from semstruct.geometry.ransac import PLANARRECON_NORMAL_THRESHOLD_DEG, sequential_ransac
+from semstruct.metrics.geometry import geometry_metrics
+from semstruct.types.plane_set import PlaneSet, project_points
+from semstruct.types.room_views import RoomViews
+
+__all__ = [
+    "METHODS", "GEOMETRIC_METHODS", "LEARNED_WEIGHTS", "RealSceneSettings", "RealScene", "PlaneMesh",
+    "parse_frames", "load_scene", "learned_weights", "run_method", "depth_agreement", "plane_table", "fused_depth_points",
+]
+
+
+
+@dataclass(frozen=True)
+class RealSceneSettings:
+    """How a real scene is loaded, reconstructed and scored.
+
+    Attributes
+    ----------
+    width : int
+        working image width (pixels); height keeps the aspect.
+    max_depth : float
+        depth readings beyond this (m) are dropped (Kinect noise grows with z²).
+    voxel_size : float
+        TSDF voxel (m) of ``tsdf-ransac`` / ``peac`` and of the PEAC merge.
+    ransac_threshold : float
+        inlier distance (m) of sequential RANSAC; PlanarRecon's 0.25 m merges a kitchen's
+        counters and cabinet fronts, so the tool defaults to 5 cm.
+    ransac_min_inliers : int
+        smallest RANSAC plane (mesh vertices).
+    threshold : float
+        F-score distance (m), 5 cm as NeuralRecon/PlanarRecon.
+    down_sample : float
+        voxel (m) both clouds are down-sampled to before scoring (2 cm as the peers).
+    planarnerf : Ch3PlanarnerfParams
+        Chapter 3's parameters of the PlanarNeRF-SS run (its schema defaults: the default profile).
+    seed : int
+        seed of RANSAC and PlanarNeRF.
+    """
+
+    width: int = 160
+    max_depth: float = 4.0
+    voxel_size: float = 0.04
+    ransac_threshold: float = 0.05
+    ransac_min_inliers: int = 100
+    threshold: float = 0.05
+    down_sample: float = 0.02
+    planarnerf: Ch3PlanarnerfParams = field(default_factory=Ch3PlanarnerfParams)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class RealScene:
+    """Frames of a real scene ready for the methods.
+
+    Attributes
+    ----------
+    folder : Path
+        the scene folder.
+    format : str
+        its layout (one of :data:`~semstruct.data.formats.rgbd_scene.FORMATS`).
+    frame_ids : list[int]
+        the scene's ids of the F chosen frames.
+    views : RoomViews
+        the F frames at the working resolution, with the scene's (GT) poses.
+    """
+
+    folder: Path
+    format: str
+    frame_ids: list[int]
+    views: RoomViews
+
+
+@dataclass
+class PlaneMesh:
+    """A method's plane-labelled mesh of a real scene.
+
+    Attributes
+    ----------
+    method : str
+        one of :data:`METHODS`.
+    vertices : np.ndarray
+        (V, 3) float64 world points.
+    faces : np.ndarray
+        (F, 3) int64.
+    labels : np.ndarray
+        (V,) int64 plane ids, 0 = non-planar, 1..K.
+    seconds : float
+        wall time of the method.
+    poses : np.ndarray or None
+        (F, 4, 4) poses the method estimated (``planarnerf-ss`` with tracking), else None.
+    note : str
+        what the reader of the output should know (e.g. trained on synthetic rooms).
+    """
+
+    method: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    labels: np.ndarray
+    seconds: float
+    poses: np.ndarray | None = None
+    note: str = ""
+
+
+def parse_frames(text: str | None, n: int) -> range:
+    """Frame indices of a ``START:STOP:STEP`` slice (each part optional) over ``n`` frames.
+
+    Parameters
+    ----------
+    text : str or None
+        e.g. ``"0:150:5"``, ``"::2"``, ``"10:"``; None = all frames.
+    n : int
+        frames the scene has.
+
+    Returns
+    -------
+    range
+        non-empty indices into the scene's frame list.
+
+    Raises
+    ------
+    ValueError
+        naming the slice, if it is not integers, the step is not positive, START or STOP
+        lies beyond the ``n`` frames, or no frame is left.
+    """
+    if text is None:
+        text = ":"
+    parts = text.split(":")
+    if len(parts) > 3:
+        raise ValueError(f"--frames {text!r}: expected START:STOP:STEP")
+    try:
+        values = [int(p) if p.strip() else None for p in parts] + [None] * (3 - len(parts))
+    except ValueError:
+        raise ValueError(f"--frames {text!r}: START, STOP and STEP must be integers") from None
+    start, stop, step = values
+    start, stop, step = 0 if start is None else start, n if stop is None else stop, 1 if step is None else step
+    if step < 1:
+        raise ValueError(f"--frames {text!r}: STEP must be a positive integer")
+    if not 0 <= start < n or not start < stop <= n:
+        raise ValueError(f"--frames {text!r}: out of range, the scene has {n} frames (allowed 0 <= START < STOP <= {n})")
+    return range(start, stop, step)
+
+
+def load_scene(folder: str | Path, format: str = "auto", frames: str | None = None, *, settings: RealSceneSettings | None = None) -> RealScene:
+    """Read a scene folder and load the chosen frames at the working resolution.
+
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder.
+    format : str
+        ``"auto"`` or one of :data:`~semstruct.data.formats.rgbd_scene.FORMATS`.
+    frames : str, optional
+        ``START:STOP:STEP`` over the scene's frames (:func:`parse_frames`).
+    settings : RealSceneSettings, optional
+        working width and depth cut.
+
+    Returns
+    -------
+    RealScene
+    """
+    from semstruct.data.formats.rgbd_scene import detect_format
+
+    settings = settings or RealSceneSettings()
+    layout = detect_format(folder) if format == "auto" else format
+    if layout not in FORMATS:
+        raise ValueError(f"--format {format!r}: allowed auto, {', '.join(FORMATS)}")
+    scene = read_rgbd_scene(folder, layout)
+    chosen = [scene.frame_ids[i] for i in parse_frames(frames, len(scene.frame_ids))]
+    views = scene_views(scene, chosen, width=settings.width, max_depth=settings.max_depth)
+    return RealScene(Path(folder), layout, chosen, views)
+
+
+def learned_weights(method: str, root: str | Path = ".") -> Path:
+    """The trained weights of a learned method, checked to exist.
+
+    Parameters
+    ----------
+    method : str
+        a key of :data:`LEARNED_WEIGHTS`.
+    root : str or Path
+        the repository root the chapters wrote their outputs under.
+
+    Returns
+    -------
+    Path
+        the weights file.
+
+    Raises
+    ------
+    FileNotFoundError
+        naming the file and the command that makes it.
+    """
+    relative, command = LEARNED_WEIGHTS[method]
+    path = Path(root) / relative
+    if not path.is_file():
+        raise FileNotFoundError(f"{method} needs the network trained on synthetic rooms at {path}; make it with `{command}`")
+    return path
+
+
+def fused_depth_points(views: RoomViews) -> np.ndarray:
+    """(P, 3) world points of every valid depth pixel of every frame (the reference surface)."""
+    return np.concatenate([backproject(f.depth.astype(np.float64), views.K, p)[0] for f, p in zip(views.frames, views.poses)])
+
+
+def _box(views: RoomViews, margin: float) -> np.ndarray:
+    points = fused_depth_points(views)
+    if len(points) == 0:
+        raise ValueError("the chosen frames hold no valid depth")
+    return np.stack([points.min(0) - margin, points.max(0) + margin])
+
+
+def _tsdf_mesh(views: RoomViews, voxel_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Marching-cubes mesh ``(vertices, faces, normals)`` of the frames' depth fused into one TSDF."""
+    from semstruct.methods.uniplane.baselines import fragment_mesh
+
+    box = _box(views, 3 * voxel_size)
+    dims = np.ceil((box[1] - box[0]) / voxel_size).astype(np.int64) + 1
+    depths = [f.depth for f in views.frames]
+    tsdf, weight = fuse_tsdf(depths, views.K, views.poses, box[0], dims, voxel_size)
+    return fragment_mesh(tsdf, box[0], voxel_size)
+
+
+def _tsdf_ransac(views: RoomViews, settings: RealSceneSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    verts, faces, normals = _tsdf_mesh(views, settings.voxel_size)
+    labels = np.zeros(len(verts), np.int64)
+    if len(verts) >= settings.ransac_min_inliers:
+        _, labels = sequential_ransac(
+            verts, settings.seed, threshold=settings.ransac_threshold, min_inliers=settings.ransac_min_inliers,
+            normals=normals, normal_threshold_deg=PLANARRECON_NORMAL_THRESHOLD_DEG,
+        )
+    return verts, faces, labels
+
+
+def _peac(views: RoomViews, settings: RealSceneSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from semstruct.methods.planarrecon.tracking import heuristic_track
+
+    per_frame = []
+    for frame, pose in zip(views.frames, views.poses):
+        depth = frame.depth.astype(np.float64)
+        planes, labels = peac_planes(depth, views.K, pose)
+        points, pix = backproject(np.where(labels > 0, depth, 0.0), views.K, pose)
+        per_frame.append(PlaneSet(planes, points, labels.reshape(-1)[pix], settings.voxel_size))
+    merged = heuristic_track(per_frame, voxel_size=settings.voxel_size)
+    verts, faces, _ = _tsdf_mesh(views, settings.voxel_size)
+    labels = np.zeros(len(verts), np.int64)
+    planar = merged.labels > 0
+    if planar.any() and len(verts):
+        dist, nearest = cKDTree(merged.points[planar]).query(verts)
+        labels = np.where(dist <= 1.5 * settings.voxel_size, merged.labels[planar][nearest], 0)
+    return verts, faces, _compact(labels)
+
+
+def _compact(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 1..K in order of first use (0 stays 0)."""
+    ids = np.unique(labels[labels > 0])
+    lookup = np.zeros(int(labels.max(initial=0)) + 1, np.int64)
+    lookup[ids] = np.arange(1, len(ids) + 1)
+    return lookup[labels]
+
+
+def _planarnerf(views: RoomViews, settings: RealSceneSettings, track: bool, progress: bool):
+    from semstruct.methods.planarnerf.mesh import cull_to_views, extract_mesh
+    from semstruct.methods.planarnerf.online import run_online
+
+    params = settings.planarnerf
+    online = replace(online_settings(params), seed=settings.seed, tracking=tracking_settings(params) if track else None)
+    result = run_online(views, online, bounds=_box(views, 0.1), progress=progress)
+    verts, faces, labels = extract_mesh(result.field, result.bounds, params.mesh_resolution)
+    depths = np.stack([f.depth for f in views.frames])
+    verts, faces, labels = cull_to_views(verts, faces, labels, views.K, result.poses, depths, margin=params.trunc)
+    return verts, faces, _compact(labels), (result.poses if track else None)
+
+
+def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None = None, *, track: bool = False, progress: bool = False) -> PlaneMesh:
+    """Planes of a real scene by one method, as a plane-labelled mesh.
+
+    Parameters
+    ----------
+    method : str
+        one of :data:`GEOMETRIC_METHODS` (see the module docstring).
+    scene : RealScene
+        frames of :func:`load_scene`.
+    settings : RealSceneSettings, optional
+    track : bool
+        ``planarnerf-ss`` only: track the poses of every frame after the first.
+    progress : bool
+        a progress bar over frames (PlanarNeRF-SS).
+
+    Returns
+    -------
+    PlaneMesh
+    """
+    settings = settings or RealSceneSettings()
+    if method not in METHODS:
+        raise ValueError(f"--method {method!r}: allowed {', '.join(METHODS)}")
+    if track and method != "planarnerf-ss":
+        raise ValueError(f"--track: only planarnerf-ss tracks camera poses, not {method}")
+    if method in LEARNED_WEIGHTS:
+        raise ValueError(f"--method {method}: running the networks trained on synthetic rooms on real scenes is not wired yet; use one of {', '.join(GEOMETRIC_METHODS)}")
+    start = time.perf_counter()
+    poses = None
+    if method == "planarnerf-ss":
+        verts, faces, labels, poses = _planarnerf(scene.views, settings, track, progress)
+    elif method == "tsdf-ransac":
+        verts, faces, labels = _tsdf_ransac(scene.views, settings)
+    else:
+        verts, faces, labels = _peac(scene.views, settings)
+    return PlaneMesh(method, verts, faces, labels, time.perf_counter() - start, poses)
+
+
+def depth_agreement(mesh: PlaneMesh, scene: RealScene, settings: RealSceneSettings | None = None) -> dict[str, float]:
+    """Agreement of a mesh with the scene's fused depth points, planar share and plane count.
+
+    Parameters
+    ----------
+    mesh : PlaneMesh
+    scene : RealScene
+        whose frames' depth (at the working resolution, GT poses) is the reference.
+    settings : RealSceneSettings, optional
+        ``threshold`` and ``down_sample``.
+
+    Returns
+    -------
+    dict[str, float]
+        ``acc, comp, prec, recall, fscore`` (:func:`~semstruct.metrics.geometry.geometry_metrics`),
+        ``planar_share`` (vertices with a plane label / all vertices, 0 for an empty mesh),
+        ``plane_acc``, ``plane_prec`` (the same for the planar vertices moved onto their
+        least-squares planes: how well the planes alone explain the depth),
+        ``planes`` (distinct labels > 0), ``frames``, ``seconds`` and ``seconds_per_frame``.
+    """
+    settings = settings or RealSceneSettings()
+    reference = fused_depth_points(scene.views)
+    out = geometry_metrics(mesh.vertices, reference, threshold=settings.threshold, down_sample=settings.down_sample)
+    planar = mesh.labels > 0
+    planes = planes_from_labels(mesh.vertices, mesh.labels) if planar.any() else np.zeros((0, 4))
+    snapped = project_points(mesh.vertices[planar], planes[mesh.labels[planar] - 1])
+    snapped = snapped[np.isfinite(snapped).all(axis=1)]
+    on_planes = geometry_metrics(snapped, reference, threshold=settings.threshold, down_sample=settings.down_sample)
+    n_frames = len(scene.views.frames)
+    out.update(
+        plane_acc=on_planes["acc"],
+        plane_prec=on_planes["prec"],
+        planar_share=float(np.mean(mesh.labels > 0)) if len(mesh.labels) else 0.0,
+        planes=float(len(np.unique(mesh.labels[mesh.labels > 0]))),
+        frames=float(n_frames),
+        seconds=float(mesh.seconds),
+        seconds_per_frame=float(mesh.seconds / n_frames),
+    )
+    return out
+
+
+def plane_table(mesh: PlaneMesh) -> list[dict]:
+    """Per plane: ``id``, unit normal ``n``, offset ``d`` (``n · x = d``, least squares on its vertices), ``area`` (m², faces whose three vertices carry the label) and ``vertices``."""
+    planes = planes_from_labels(mesh.vertices, mesh.labels) if len(mesh.vertices) else np.zeros((0, 4))
+    corners = mesh.vertices[mesh.faces] if len(mesh.faces) else np.zeros((0, 3, 3))
+    areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    face_labels = mesh.labels[mesh.faces] if len(mesh.faces) else np.zeros((0, 3), np.int64)
+    whole = (face_labels == face_labels[:, :1]).all(axis=1)
+    rows = []
+    for k in range(1, len(planes) + 1):
+        count = int(np.sum(mesh.labels == k))
+        if count == 0:
+            continue
+        plane = planes[k - 1]
+        rows.append({
+            "id": k,
+            "n": [float(x) for x in plane[:3]] if np.isfinite(plane).all() else None,
+            "d": float(plane[3]) if np.isfinite(plane).all() else None,
+            "area": float(areas[whole & (face_labels[:, 0] == k)].sum()),
+            "vertices": count,
+        })
+    return rows
