@@ -35,10 +35,10 @@ OUTPUT_FILES = ("planes.ply", "planes.json", "metrics.json", "planes.rrd")
 
 def trajectory_errors(mesh: PlaneMesh, scene: RealScene) -> dict[str, float]:
     """``ate_rmse_m`` and ``ate_rmse_aligned_m`` of the method's poses against the scene's, or ``{}`` without tracked poses."""
-    from semstruct.methods.planarnerf.tracking import ate_rmse
-
     if mesh.poses is None:
         return {}
+    from semstruct.methods.planarnerf.tracking import ate_rmse
+
     gt = scene.views.poses
     return {"ate_rmse_m": ate_rmse(mesh.poses, gt), "ate_rmse_aligned_m": ate_rmse(mesh.poses, gt, align=True)}
 

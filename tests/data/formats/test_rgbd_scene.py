@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from realdata import REDKITCHEN, needs_redkitchen
+from rgbd_folders import write_seven_scenes, write_tum
 
 from semstruct.data.formats.replica import write_replica_scene
 from semstruct.data.formats.rgbd_scene import FORMATS, detect_format, read_rgbd_scene, scene_views
@@ -9,9 +11,6 @@ from semstruct.data.formats.scannet import write_scannet_scene
 from semstruct.data.formats.seven_scenes import SevenScenesScene
 from semstruct.geometry.camera import backproject
 from semstruct.render.raycast import default_intrinsics
-from tests.data.formats.test_seven_scenes import _write as write_seven_scenes
-from tests.data.formats.test_tum_rgbd import _sequence as write_tum
-from tests.helpers.realdata import REDKITCHEN, needs_redkitchen
 
 H, W = 12, 16
 K = default_intrinsics(W, H)

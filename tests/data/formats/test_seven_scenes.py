@@ -7,26 +7,13 @@ import pytest
 from PIL import Image
 from scipy.spatial import cKDTree
 
+from realdata import REDKITCHEN as SAMPLE
+from realdata import needs_redkitchen as needs_sample
+from rgbd_folders import write_seven_scenes as _write
+
 from semstruct.data.formats.seven_scenes import SEVEN_SCENES_K, SevenScenesFormatError, read_seven_scenes
 from semstruct.geometry.camera import backproject
 
-from tests.helpers.realdata import REDKITCHEN as SAMPLE
-from tests.helpers.realdata import needs_redkitchen as needs_sample
-
-
-def _write(folder: Path, n=3, depth_value=1500, intrinsics=None):
-    folder.mkdir(parents=True, exist_ok=True)
-    for i in range(n):
-        Image.fromarray(np.full((6, 8, 3), 40 * i, np.uint8)).save(folder / f"frame-{i:06d}.color.png")
-        depth = np.full((6, 8), depth_value, np.uint16)
-        depth[0, 0], depth[0, 1] = 0, 65535
-        Image.fromarray(depth).save(folder / f"frame-{i:06d}.depth.png")
-        pose = np.eye(4)
-        pose[0, 3] = i
-        np.savetxt(folder / f"frame-{i:06d}.pose.txt", pose)
-    if intrinsics is not None:
-        (folder / "camera-intrinsics.txt").write_text(intrinsics)
-    return folder
 
 
 def test_small_folder_reads_poses_depth_and_the_default_camera(tmp_path):

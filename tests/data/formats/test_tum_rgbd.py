@@ -7,6 +7,8 @@ import pytest
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
+from rgbd_folders import write_tum as _sequence
+
 from semstruct.data.formats.tum_rgbd import TUM_DEFAULT_K, TUMFormatError, associate, read_tum_scene, read_tum_trajectory
 
 
@@ -22,27 +24,6 @@ def test_association_is_greedy_by_difference_one_to_one_and_strict():
     assert associate([], [1.0]).shape == (0, 2)
     with pytest.raises(ValueError, match="max_difference"):
         associate([1.0], [1.0], 0.0)
-
-
-def _sequence(folder: Path, n=4, gt=True, depth_dt=0.004):
-    (folder / "rgb").mkdir(parents=True)
-    (folder / "depth").mkdir()
-    rgb_lines, depth_lines, gt_lines = ["# color images", "# timestamp filename"], ["# depth maps"], ["# ground truth"]
-    for i in range(n):
-        t = 100.0 + i / 30
-        Image.fromarray(np.full((6, 8, 3), 10 * i, np.uint8)).save(folder / f"rgb/{t:.6f}.png")
-        Image.fromarray(np.full((6, 8), 5000 * (i + 1), np.uint16)).save(folder / f"depth/{t + depth_dt:.6f}.png")
-        rgb_lines.append(f"{t:.6f} rgb/{t:.6f}.png")
-        depth_lines.append(f"{t + depth_dt:.6f} depth/{t + depth_dt:.6f}.png")
-    for k in range(4 * n):
-        t = 100.0 + k / 120 + 0.001
-        q = Rotation.from_euler("z", 0.01 * k).as_quat()
-        gt_lines.append(f"{t:.6f} {0.1 * k} 0 1.5 {q[0]} {q[1]} {q[2]} {q[3]}")
-    (folder / "rgb.txt").write_text("\n".join(rgb_lines) + "\n")
-    (folder / "depth.txt").write_text("\n".join(depth_lines) + "\n")
-    if gt:
-        (folder / "groundtruth.txt").write_text("\n".join(gt_lines) + "\n")
-    return folder
 
 
 def test_sequence_reads_pairs_depth_scale_and_nearest_ground_truth(tmp_path):

@@ -1,0 +1,99 @@
+"""Planes of a real scene (the code behind ``semstruct planes`` and the real-scene sections): a few real frames at low resolution."""
+
+import numpy as np
+import pytest
+from realdata import REDKITCHEN, needs_redkitchen
+
+from semstruct.chapters.real_scene_outputs import trajectory_errors
+from semstruct.chapters.real_scenes import (
+    PlaneMesh, RealSceneSettings, depth_agreement, fused_depth_points, learned_weights, load_scene, parse_frames, plane_table, run_method,
+)
+
+SMALL = RealSceneSettings(width=64, ransac_min_inliers=30)
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [(None, range(0, 150)), (":", range(0, 150)), ("0:150:50", range(0, 150, 50)), ("10:", range(10, 150)), ("::7", range(0, 150, 7)), ("149:150", range(149, 150))],
+)
+def test_frame_slices(text, expected):
+    assert parse_frames(text, 150) == expected
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [("0:151", "out of range, the scene has 150 frames"), ("150:", "out of range"), ("5:5", "out of range"), ("-1:3", "out of range"),
+     ("0:10:0", "STEP must be a positive"), ("a:b", "must be integers"), ("1:2:3:4", "expected START:STOP:STEP")],
+)
+def test_bad_frame_slices_name_the_value(text, message):
+    with pytest.raises(ValueError, match=message):
+        parse_frames(text, 150)
+
+
+def test_plane_table_of_a_known_square():
+    # A 2 m x 1 m rectangle in the plane z = 0.5 (two triangles) plus one unlabelled triangle.
+    vertices = np.array([[0, 0, 0.5], [2, 0, 0.5], [2, 1, 0.5], [0, 1, 0.5], [5, 5, 5], [6, 5, 5], [5, 6, 7.0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    mesh = PlaneMesh("tsdf-ransac", vertices, faces, np.array([1, 1, 1, 1, 0, 0, 0]), 1.0)
+    (row,) = plane_table(mesh)
+    assert row["id"] == 1 and row["vertices"] == 4 and row["area"] == pytest.approx(2.0)
+    assert abs(row["n"][2]) == pytest.approx(1.0) and row["d"] == pytest.approx(0.5 * np.sign(row["n"][2]))
+
+
+def test_missing_weights_name_the_file_and_the_stage(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"reports/ch2_uniplane/models/uniplane\.pt; make it with `dvc repro ch2_uniplane`"):
+        learned_weights("uniplane", tmp_path)
+
+
+@pytest.fixture(scope="module")
+def kitchen():
+    if not REDKITCHEN.is_dir():
+        pytest.skip(f"real 7-Scenes sample not found at {REDKITCHEN}")
+    return load_scene(REDKITCHEN, frames="0:150:50", settings=SMALL)
+
+
+@needs_redkitchen
+def test_depth_agreement_of_the_reference_itself_is_perfect(kitchen):
+    points = fused_depth_points(kitchen.views)
+    assert kitchen.frame_ids == [0, 50, 100] and kitchen.format == "7scenes"
+    mesh = PlaneMesh("peac", points, np.zeros((0, 3), np.int64), np.zeros(len(points), np.int64), 3.0)
+    scores = depth_agreement(mesh, kitchen, SMALL)
+    assert scores["fscore"] == 1.0 and scores["acc"] == 0.0 and scores["planar_share"] == 0.0
+    assert scores["seconds_per_frame"] == 1.0 and scores["frames"] == 3
+
+
+@needs_redkitchen
+def test_tsdf_ransac_on_real_frames_finds_the_kitchen_planes(kitchen):
+    mesh = run_method("tsdf-ransac", kitchen, SMALL)
+    scores = depth_agreement(mesh, kitchen, SMALL)
+    # The fused mesh lies on the measured depth; RANSAC puts walls, floor, table and counters on planes.
+    assert scores["fscore"] > 0.9 and scores["acc"] < 0.03
+    assert scores["planes"] >= 5 and 0.4 < scores["planar_share"] < 1.0
+    assert scores["plane_prec"] > 0.9
+    table = plane_table(mesh)
+    assert len(table) == scores["planes"]
+    for row in table:
+        assert np.linalg.norm(row["n"]) == pytest.approx(1.0)
+        on_plane = mesh.vertices[mesh.labels == row["id"]]
+        assert np.median(np.abs(on_plane @ row["n"] - row["d"])) < SMALL.ransac_threshold
+
+
+@needs_redkitchen
+def test_peac_merges_frame_planes_onto_the_fused_mesh(kitchen):
+    mesh = run_method("peac", kitchen, SMALL)
+    scores = depth_agreement(mesh, kitchen, SMALL)
+    assert scores["planes"] >= 3 and scores["planar_share"] > 0.3 and scores["plane_prec"] > 0.8
+
+
+@needs_redkitchen
+def test_ate_of_the_given_poses_is_zero_and_only_planarnerf_tracks(kitchen):
+    mesh = PlaneMesh("planarnerf-ss", np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), 1.0, kitchen.views.poses.copy())
+    errors = trajectory_errors(mesh, kitchen)
+    assert errors["ate_rmse_m"] == 0.0 and errors["ate_rmse_aligned_m"] == pytest.approx(0.0, abs=1e-9)
+    shifted = kitchen.views.poses.copy()
+    shifted[:, :3, 3] += [0.3, 0.0, 0.4]
+    errors = trajectory_errors(PlaneMesh("planarnerf-ss", mesh.vertices, mesh.faces, mesh.labels, 1.0, shifted), kitchen)
+    assert errors["ate_rmse_m"] == pytest.approx(0.5) and errors["ate_rmse_aligned_m"] == pytest.approx(0.0, abs=1e-9)
+    assert trajectory_errors(PlaneMesh("peac", mesh.vertices, mesh.faces, mesh.labels, 1.0), kitchen) == {}
+    with pytest.raises(ValueError, match="only planarnerf-ss tracks"):
+        run_method("peac", kitchen, SMALL, track=True)
