@@ -11,6 +11,11 @@ stages:
       - src/semstruct/chapters/ch2_uniplane.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
+      - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
       - src/semstruct/core
@@ -54,6 +59,10 @@ stages:
       - src/semstruct/chapters/ch3_planarnerf.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
@@ -228,6 +237,13 @@ stages:
       - src/semstruct/chapters/ch7_omniplane.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
+      - src/semstruct/methods/planarnerf
+      - src/semstruct/methods/planarrecon
+      - src/semstruct/methods/uniplane
       - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types

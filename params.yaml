@@ -270,6 +270,9 @@ ch2_uniplane:
   texture_steps: 60
   texture_resolution: 64
   geometry_threshold: 0.08
+  real_scenes: []
+  real_frames: "::1"
+  real_width: 160
 
 # Chapter 3 PlanarNeRF (notebooks/ch3_planarnerf.ipynb); reuses the ch2_uniplane run
 ch3_planarnerf:
@@ -315,6 +318,9 @@ ch3_planarnerf:
   extra_width: 96
   extra_height: 72
   progress_steps: 4
+  real_scenes: []
+  real_frames: "::1"
+  real_width: 160
 
 # Chapter 4 OrientDream (notebooks/ch4_orientdream.ipynb)
 ch4_orientdream:
@@ -458,6 +464,9 @@ ch7_omniplane:
   ablation_queries: [8, 48]
   ablation_prior_strength: [0.0, 2.0]
   ablation_no_normals: true
+  real_scenes: []
+  real_frames: "::1"
+  real_width: 160
 
 # Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
 ch6_cuts:

@@ -45,11 +45,12 @@ def closure(start: set[str], chapter: str | None = None) -> set[str]:
     A method package counts as importing all its modules (its API loads them lazily). The
     chapter registry imports every chapter's schema to validate ``params.yaml``; another
     chapter's module is not followed, since validating its parameters runs none of its code.
+    The chapters' shared modules (e.g. ``semstruct.chapters.real_scenes``) are followed.
     """
     seen, todo = set(), list(start)
     while todo:
         m = todo.pop()
-        if m in seen or (m.startswith("semstruct.chapters") and m not in {"semstruct.chapters.schema", f"semstruct.chapters.{chapter}"}):
+        if m in seen or m == "semstruct.chapters" or (m.split(".")[-1] in CHAPTERS and m != f"semstruct.chapters.{chapter}"):
             continue
         seen.add(m)
         todo.extend(GRAPH.get(m, ()))
@@ -62,14 +63,15 @@ def method_packages(modules: set[str]) -> set[str]:
     return {f"src/semstruct/methods/{m.split('.')[2]}" for m in modules if m.startswith("semstruct.methods.")}
 
 
-def chapter_modules(chapter: str) -> set[str]:
-    """The registry, the shared schema and the chapter's own module."""
-    return {f"src/semstruct/chapters/{name}.py" for name in ("__init__", "schema", chapter)}
+def chapter_modules(chapter: str, modules: set[str] = frozenset()) -> set[str]:
+    """The registry, the shared schema, the chapter's own module and the chapters' shared modules among ``modules``."""
+    shared = {m.split(".")[2] for m in modules if m.startswith("semstruct.chapters.")}
+    return {f"src/semstruct/chapters/{name}.py" for name in ("__init__", "schema", chapter, *shared)}
 
 
 def expected_code_deps(chapter: str) -> set[str]:
     runs = closure(notebook_imports(chapter) | {f"semstruct.chapters.{chapter}"}, chapter)
-    return method_packages(runs) | chapter_modules(chapter) | {*RUNNER, *(f"src/semstruct/{layer}" for layer in SHARED)}
+    return method_packages(runs) | chapter_modules(chapter, runs) | {*RUNNER, *(f"src/semstruct/{layer}" for layer in SHARED)}
 
 
 @pytest.mark.parametrize("chapter", sorted(CHAPTERS))

@@ -97,3 +97,31 @@ def test_ate_of_the_given_poses_is_zero_and_only_planarnerf_tracks(kitchen):
     assert trajectory_errors(PlaneMesh("peac", mesh.vertices, mesh.faces, mesh.labels, 1.0), kitchen) == {}
     with pytest.raises(ValueError, match="only planarnerf-ss tracks"):
         run_method("peac", kitchen, SMALL, track=True)
+
+
+@pytest.mark.parametrize("schema", ["Ch2UniplaneParams", "Ch3PlanarnerfParams", "Ch7OminiplaneParams"])
+def test_real_scenes_parameter_is_checked_at_the_boundary(tmp_path, schema):
+    import pydantic
+    from rgbd_folders import write_seven_scenes, write_tum
+
+    import semstruct.chapters as chapters
+
+    model = getattr(chapters, schema)
+    assert model().real_scenes == []
+    good = write_seven_scenes(tmp_path / "kitchen")
+    assert model(real_scenes=[str(good)]).real_scenes == [str(good)]
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "file.txt").write_text("x")
+    broken = write_tum(tmp_path / "tum")
+    (broken / "rgb.txt").write_text("1.0\n")
+    for value, message in [
+        (tmp_path / "missing", "folder not found"),
+        (tmp_path / "file.txt", "folder not found"),
+        (tmp_path / "empty", "not a readable RGB-D scene folder: .*not an RGB-D scene folder of a known layout"),
+        (broken, r"not a readable RGB-D scene folder: .*rgb\.txt: line 1"),
+        (write_tum(tmp_path / "nogt", gt=False), "has no camera poses"),
+    ]:
+        with pytest.raises(pydantic.ValidationError, match=r"real_scenes\.1\n(.|\n)*" + message):
+            model(real_scenes=[str(good), str(value)])
+    with pytest.raises(pydantic.ValidationError, match="real_frames"):
+        model(real_frames="a:b")

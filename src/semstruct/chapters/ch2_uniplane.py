@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field
 
+from semstruct.chapters.real_scene_params import RealSceneDir
 from semstruct.chapters.schema import ChapterParams, ExistingFile, Probability
 
 if TYPE_CHECKING:
@@ -56,6 +57,9 @@ class Ch2UniplaneParams(ChapterParams):
     texture_steps: int = Field(60, ge=1, description="Adam steps of the rendering-loss refinement")
     texture_resolution: int = Field(64, ge=4, description="texels per side of each plane chart")
     geometry_threshold: float = Field(0.08, gt=0.0, description="distance for Prec/Recall/F-score, metres (paper: 0.05 at 4 cm voxels)")
+    real_scenes: list[RealSceneDir] = Field(default_factory=list, description="folders of real RGB-D scenes (any layout `semstruct planes` reads) for the real-scene section; default none")
+    real_frames: str = Field("::1", pattern=r"^-?[0-9]*:-?[0-9]*(:-?[0-9]*)?$", description="START:STOP:STEP slice of each real scene's frames")
+    real_width: int = Field(160, ge=16, description="working image width of the real scenes (pixels)")
 
 
 # Builders: the one place where a Chapter 2 parameter becomes a setting of the library.

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
+from semstruct.chapters.real_scene_params import RealSceneDir
 from semstruct.chapters.schema import ChapterParams, Probability
 
 if TYPE_CHECKING:
@@ -65,6 +66,9 @@ class Ch3PlanarnerfParams(ChapterParams):
     extra_width: int = Field(96, ge=16, description="image width of those scenes")
     extra_height: int = Field(72, ge=12, description="image height of those scenes")
     progress_steps: int = Field(4, ge=1, description="time steps shown per scene in Fig. 3.1")
+    real_scenes: list[RealSceneDir] = Field(default_factory=list, description="folders of real RGB-D scenes (any layout `semstruct planes` reads) for the real-scene section; default none")
+    real_frames: str = Field("::1", pattern=r"^-?[0-9]*:-?[0-9]*(:-?[0-9]*)?$", description="START:STOP:STEP slice of each real scene's frames")
+    real_width: int = Field(160, ge=16, description="working image width of the real scenes (pixels)")
 
     @field_validator("ablation_fitter")
     @classmethod

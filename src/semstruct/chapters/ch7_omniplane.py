@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import Field
 
+from semstruct.chapters.real_scene_params import RealSceneDir
 from semstruct.chapters.schema import ChapterParams
 
 if TYPE_CHECKING:
@@ -63,6 +64,9 @@ class Ch7OminiplaneParams(ChapterParams):
     ablation_queries: list[Annotated[int, Field(ge=1)]] = Field(default_factory=lambda: [8, 48])
     ablation_prior_strength: list[Annotated[float, Field(ge=0.0)]] = Field(default_factory=lambda: [0.0, 2.0])
     ablation_no_normals: bool = True
+    real_scenes: list[RealSceneDir] = Field(default_factory=list, description="folders of real RGB-D scenes (any layout `semstruct planes` reads) for the real-scene section; default none")
+    real_frames: str = Field("::1", pattern=r"^-?[0-9]*:-?[0-9]*(:-?[0-9]*)?$", description="START:STOP:STEP slice of each real scene's frames")
+    real_width: int = Field(160, ge=16, description="working image width of the real scenes (pixels)")
 
 
 # Builders: the one place where a §7.1 parameter becomes a setting of the library.

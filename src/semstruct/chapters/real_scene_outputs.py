@@ -11,7 +11,8 @@
 * ``planes.rrd`` — the input frames (colour and depth under a pinhole camera) on a
   ``frame`` timeline, the GT (and tracked) camera path, and the mesh coloured by plane.
 
-:func:`write_plane_outputs` writes the four into a new folder atomically.
+:func:`write_plane_outputs` writes the four into a new folder atomically; :func:`scene_panels`
+gives the image rows of the chapters' real-scene figures.
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ import rerun.blueprint as rrb
 from semstruct.chapters.real_scenes import PlaneMesh, RealScene, plane_table
 from semstruct.core.atomic import atomic_outputs
 from semstruct.data.formats.plane_ply import write_plane_mesh_ply
-from semstruct.viz.plane_recording import log_camera, log_plane_annotations
+from semstruct.viz.plane_recording import log_camera, log_plane_annotations, plane_palette
 
-__all__ = ["OUTPUT_FILES", "trajectory_errors", "log_real_scene", "write_plane_outputs"]
+__all__ = ["OUTPUT_FILES", "trajectory_errors", "log_real_scene", "write_plane_outputs", "scene_panels"]
 
 OUTPUT_FILES = ("planes.ply", "planes.json", "metrics.json", "planes.rrd")
 
@@ -120,3 +121,48 @@ def write_plane_outputs(out: str | Path, scene: RealScene, mesh: PlaneMesh, metr
         rec.flush()
         rec.disconnect()
     return {name: out / name for name in OUTPUT_FILES}
+
+
+def _depth_error_image(depth: np.ndarray, K: np.ndarray, pose: np.ndarray, vertices: np.ndarray, max_error: float) -> np.ndarray:
+    """(H, W, 3) uint8: each valid depth pixel coloured by its point's distance to the nearest mesh vertex (red = ``max_error`` or more)."""
+    import matplotlib
+    from scipy.spatial import cKDTree
+
+    from semstruct.geometry.camera import backproject
+
+    image = np.full((*depth.shape, 3), 255, np.uint8)
+    points, pix = backproject(depth.astype(np.float64), K, pose)
+    if len(points) and len(vertices):
+        dist = cKDTree(vertices).query(points)[0]
+        colours = matplotlib.colormaps["RdYlGn_r"](np.clip(dist / max_error, 0, 1))[:, :3]
+        image.reshape(-1, 3)[pix] = (colours * 255).astype(np.uint8)
+    return image
+
+
+def scene_panels(scene: RealScene, meshes: list[PlaneMesh], *, max_error: float = 0.05, frame: int | None = None) -> list[tuple[str, list[tuple[str, np.ndarray]]]]:
+    """Rows for :func:`~semstruct.methods.planarnerf.plots.plot_image_grid`: one per method, seen from one input camera.
+
+    Each row shows the input colour and depth of frame ``frame`` (default: the middle one),
+    the method's mesh vertices coloured by plane (splatted into that camera, grey =
+    non-planar) and the input depth's distance to the mesh (green 0, red ``max_error`` m).
+    """
+    from semstruct.methods.uniplane.plots import splat
+
+    views = scene.views
+    i = len(views.frames) // 2 if frame is None else frame
+    f, pose = views.frames[i], views.poses[i]
+    h, w = f.depth.shape
+    depth_image = (255 * (1 - np.clip(f.depth / max(float(f.depth.max()), 1e-6), 0, 1))).astype(np.uint8)
+    depth_image = np.where(f.depth[..., None] > 0, depth_image[..., None].repeat(3, -1), 255).astype(np.uint8)
+    rows = []
+    for mesh in meshes:
+        ids = splat(mesh.vertices, mesh.labels, views.K, pose, w, h, radius=2).astype(np.int64)
+        palette = plane_palette(int(mesh.labels.max(initial=0)))
+        planes_image = np.where(ids[..., None] >= 0, palette[np.maximum(ids, 0)], 255).astype(np.uint8)
+        rows.append((f"{mesh.method}, frame {scene.frame_ids[i]}", [
+            ("input colour", f.color),
+            ("input depth", depth_image),
+            ("mesh by plane", planes_image),
+            (f"depth to mesh (red >= {max_error * 100:g} cm)", _depth_error_image(f.depth, views.K, pose, mesh.vertices, max_error)),
+        ]))
+    return rows

@@ -54,7 +54,13 @@ from semstruct.types.room_views import RoomViews
 __all__ = [
     "METHODS", "GEOMETRIC_METHODS", "LEARNED_WEIGHTS", "RealSceneSettings", "RealScene", "PlaneMesh",
     "parse_frames", "load_scene", "learned_weights", "run_method", "depth_agreement", "plane_table", "fused_depth_points",
+    "run_real_scene", "NO_ANNOTATION_NOTE",
 ]
+
+NO_ANNOTATION_NOTE = (
+    "Real scenes carry no plane annotation, so only the agreement with the input depth is reported "
+    "(no VOI/RI/SC: those need GT plane labels)."
+)
 
 
 
@@ -418,3 +424,39 @@ def plane_table(mesh: PlaneMesh) -> list[dict]:
             "vertices": count,
         })
     return rows
+
+
+def run_real_scene(
+    folder: str | Path, methods: list[str], *, frames: str | None = None, settings: RealSceneSettings | None = None,
+    track: bool = False, progress: bool = False,
+) -> tuple[RealScene, list[PlaneMesh], list[dict]]:
+    """Every method of ``methods`` on one real scene: the chapters' real-scene sections.
+
+    Parameters
+    ----------
+    folder : str or Path
+        the scene folder (any layout).
+    methods : list[str]
+        names of :data:`GEOMETRIC_METHODS`.
+    frames : str, optional
+        ``START:STOP:STEP`` slice of the scene's frames.
+    settings : RealSceneSettings, optional
+    track : bool
+        track the camera in the ``planarnerf-ss`` run.
+    progress : bool
+        progress bars.
+
+    Returns
+    -------
+    tuple[RealScene, list[PlaneMesh], list[dict]]
+        the scene, one mesh per method, and one table row per method (``scene``,
+        ``method`` and the :func:`depth_agreement` numbers).
+    """
+    settings = settings or RealSceneSettings()
+    scene = load_scene(folder, frames=frames, settings=settings)
+    meshes, rows = [], []
+    for method in methods:
+        mesh = run_method(method, scene, settings, track=track and method == "planarnerf-ss", progress=progress)
+        meshes.append(mesh)
+        rows.append({"scene": Path(folder).name, "method": method, **depth_agreement(mesh, scene, settings)})
+    return scene, meshes, rows
