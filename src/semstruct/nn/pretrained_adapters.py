@@ -15,6 +15,17 @@ these adapters score with the real networks instead, through the same interfaces
 
 Nothing is downloaded: every weight comes from a path the user gives. Both packages are
 imported only when an adapter is built.
+
+Which real architectures run here (checked 2026-12 on this project's CPU machine, torch
+2.13.0): neither adapter can be executed against its real network on this machine.
+``open_clip_torch`` (4.3) and ``lpips`` both import ``torchvision`` at module level, and
+PyPI's torchvision 0.28 fails to import beside torch 2.13 (``operator torchvision::nms does
+not exist``); installing ``open_clip_torch`` with its dependencies even replaces the CPU
+torch by a CUDA build. Both adapters therefore stop with an ImportError naming torchvision
+here, and their tests skip; on a machine with a matching torchvision they load a local
+checkpoint as documented below. SAM, which needs no torchvision, is exercised at its real
+``vit_b`` size (random weights saved and loaded back) by
+``tests/methods/ea3d/test_sam_vit_b.py``.
 """
 
 from __future__ import annotations
@@ -66,8 +77,17 @@ class OpenClipScorer:
         try:
             import open_clip
         except ImportError as err:
+            if "torchvision" in str(err):
+                raise ImportError(
+                    "OpenClipScorer: open_clip imports 'torchvision', which is not importable here "
+                    f"({err}); install a torchvision built for torch {torch.__version__}"
+                ) from err
             raise ImportError(
                 "OpenClipScorer needs the 'open_clip' package (pip install open_clip_torch), which is not installed"
+            ) from err
+        except RuntimeError as err:  # a torchvision built for another torch fails with RuntimeError
+            raise ImportError(
+                f"OpenClipScorer: open_clip imports 'torchvision', which fails beside torch {torch.__version__} ({err})"
             ) from err
         self.model, _, self.preprocess = open_clip.create_model_and_transforms(model_name, pretrained=str(path), device=device)
         self.model.eval()
