@@ -29,7 +29,7 @@ def test_planes_writes_mesh_table_metrics_and_recording(tmp_path, capsys):
     assert metrics["planar_share"] == pytest.approx(np.mean(ids > 0))
     assert 0.9 < metrics["fscore"] <= 1.0 and "ate_rmse_m" not in metrics
     paths = entity_paths(out / "planes.rrd")
-    assert {"/planes/camera", "/planes/camera/image", "/planes/camera/depth", "/planes/tsdf_ransac/mesh", "/planes/gt_path"} <= set(paths)
+    assert {"/planes/camera", "/planes/camera/image", "/planes/input_depth", "/planes/tsdf_ransac/mesh", "/planes/gt_path"} <= set(paths)
 
 
 @pytest.mark.parametrize(
@@ -37,7 +37,7 @@ def test_planes_writes_mesh_table_metrics_and_recording(tmp_path, capsys):
     [
         (["--frames", "0:500"], "--frames '0:500': out of range, the scene has 150 frames"),
         (["--method", "uniplane"], r"reports/ch2_uniplane/models/uniplane\.pt; make it with `dvc repro ch2_uniplane`"),
-        (["--method", "ominiplane"], r"reports/ch7_omniplane/models/ominiplane\.pt; make it with `dvc repro ch7_omniplane`"),
+        (["--method", "ominiplane"], r"reports/ch7_omniplane/models/ominiplane\.pt, and no stage saves it yet"),
         (["--method", "peac", "--track"], "--track peac: only planarnerf-ss tracks camera poses"),
     ],
 )
@@ -77,3 +77,13 @@ def test_scene_without_poses_is_refused(tmp_path, capsys):
     folder = write_tum(tmp_path / "seq", gt=False)
     assert main(["planes", str(folder), "--out", str(tmp_path / "out")]) == 2
     assert "has no camera poses" in capsys.readouterr().err
+
+
+@needs_redkitchen
+def test_learned_method_with_weights_says_it_is_not_wired_yet(tmp_path, capsys):
+    weights = tmp_path / "reports/ch2_uniplane/models/uniplane.pt"
+    weights.parent.mkdir(parents=True)
+    weights.write_bytes(b"")
+    out = tmp_path / "out"
+    assert main(["planes", str(REDKITCHEN), "--method", "uniplane", "--frames", "0:1", "--root", str(tmp_path), "--out", str(out)]) == 2
+    assert "trained on synthetic rooms on real scenes is not wired yet" in capsys.readouterr().err and not out.exists()

@@ -125,3 +125,21 @@ def test_real_scenes_parameter_is_checked_at_the_boundary(tmp_path, schema):
             model(real_scenes=[str(good), str(value)])
     with pytest.raises(pydantic.ValidationError, match="real_frames"):
         model(real_frames="a:b")
+
+
+@needs_redkitchen
+def test_a_chapter_section_runs_the_methods_and_draws_the_panels():
+    from semstruct.chapters.real_scene_outputs import scene_panels
+    from semstruct.chapters.real_scenes import run_real_scene
+
+    scene, meshes, rows = run_real_scene(REDKITCHEN, ["tsdf-ransac"], frames="0:150:75", settings=SMALL)
+    assert scene.frame_ids == [0, 75] and [r["method"] for r in rows] == ["tsdf-ransac"]
+    assert rows[0]["scene"] == "7scenes_redkitchen" and rows[0]["planes"] == len(plane_table(meshes[0]))
+    (title, panels), = scene_panels(scene, meshes)
+    assert title == "tsdf-ransac, frame 75" and [name for name, _ in panels][:3] == ["input colour", "input depth", "mesh by plane"]
+    h, w = scene.views.frames[1].depth.shape
+    assert all(image.shape == (h, w, 3) and image.dtype == np.uint8 for _, image in panels)
+    # The fused mesh lies on the input depth: most depth pixels are drawn green (distance well under 5 cm).
+    error = panels[3][1].reshape(-1, 3).astype(int)
+    drawn = (scene.views.frames[1].depth > 0).ravel()
+    assert np.mean(error[drawn, 1] > error[drawn, 0]) > 0.8

@@ -14,9 +14,9 @@ GEOMETRIC_METHODS = ("planarnerf-ss", "tsdf-ransac", "peac")
 LEARNED_WEIGHTS = {
     "uniplane": ("reports/ch2_uniplane/models/uniplane.pt", "dvc repro ch2_uniplane"),
     "planarrecon": ("reports/ch2_uniplane/models/planarrecon.pt", "dvc repro ch2_uniplane"),
-    "ominiplane": ("reports/ch7_omniplane/models/ominiplane.pt", "dvc repro ch7_omniplane"),
+    "ominiplane": ("reports/ch7_omniplane/models/ominiplane.pt", None),
 }
-"""Learned method → (weights file relative to the repository root, the command that makes it)."""
+"""Learned method → (weights file relative to the repository root, the command that makes it; None: no stage saves it yet)."""
 
 METHODS = (*GEOMETRIC_METHODS, *LEARNED_WEIGHTS)
 """Every method of ``semstruct planes --method``."""

@@ -8,7 +8,7 @@
 * ``metrics.json`` — numbers only: the depth agreement of
   :func:`~semstruct.chapters.real_scenes.depth_agreement` and, for tracked poses with GT
   poses present, ``ate_rmse_m`` and ``ate_rmse_aligned_m``;
-* ``planes.rrd`` — the input frames (colour and depth under a pinhole camera) on a
+* ``planes.rrd`` — the input frames (colour under a pinhole camera, and depth) on a
   ``frame`` timeline, the GT (and tracked) camera path, and the mesh coloured by plane.
 
 :func:`write_plane_outputs` writes the four into a new folder atomically; :func:`scene_panels`
@@ -47,10 +47,11 @@ def trajectory_errors(mesh: PlaneMesh, scene: RealScene) -> dict[str, float]:
 def log_real_scene(rec: rr.RecordingStream, base: str, scene: RealScene, meshes: list[PlaneMesh]) -> None:
     """Log a real scene and the meshes of its methods under ``base``.
 
-    ``base/camera`` (``Transform3D`` + ``Pinhole`` with ``image`` and ``depth``) on the
-    ``frame`` timeline; ``base/gt_path`` and ``base/<method>/path`` as static line strips;
+    ``base/camera`` (``Transform3D`` + ``Pinhole`` with its ``image``) and ``base/input_depth``
+    (kept out of the camera, so the 3D view shows the meshes rather than the depth cloud) on
+    the ``frame`` timeline; ``base/gt_path`` and ``base/<method>/path`` as static line strips;
     ``base/<method>/mesh`` as a static ``Mesh3D`` with ``class_ids`` = plane ids under one
-    ``AnnotationContext`` (``base``).
+    ``AnnotationContext`` (``base``) and the same palette as vertex colours.
     """
     views = scene.views
     n_planes = max([int(m.labels.max(initial=0)) for m in meshes] + [1])
@@ -58,13 +59,19 @@ def log_real_scene(rec: rr.RecordingStream, base: str, scene: RealScene, meshes:
     rec.log(f"{base}/gt_path", rr.LineStrips3D([views.poses[:, :3, 3]], colors=[[255, 255, 255]], radii=0.005), static=True)
     for mesh in meshes:
         name = mesh.method.replace("-", "_")
-        rec.log(f"{base}/{name}/mesh", rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.faces, class_ids=mesh.labels.astype(np.uint16)), static=True)
+        # Vertex colours as well as class ids: the 0.41 viewer draws a mesh with class ids alone in no colour at all.
+        colours = plane_palette(n_planes)[mesh.labels]
+        rec.log(
+            f"{base}/{name}/mesh",
+            rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.faces, vertex_colors=colours, class_ids=mesh.labels.astype(np.uint16)),
+            static=True,
+        )
         if mesh.poses is not None:
             rec.log(f"{base}/{name}/path", rr.LineStrips3D([mesh.poses[:, :3, 3]], colors=[[255, 80, 80]], radii=0.005), static=True)
     for i, (frame, pose) in enumerate(zip(views.frames, views.poses)):
         rec.set_time("frame", sequence=int(scene.frame_ids[i]))
         log_camera(rec, f"{base}/camera", views.K, pose, frame.color)
-        rec.log(f"{base}/camera/depth", rr.DepthImage(frame.depth, meter=1.0))
+        rec.log(f"{base}/input_depth", rr.DepthImage(frame.depth, meter=1.0))
 
 
 def _blueprint(base: str) -> rrb.Blueprint:
@@ -73,7 +80,7 @@ def _blueprint(base: str) -> rrb.Blueprint:
             rrb.Spatial3DView(name="planes", origin=base),
             rrb.Vertical(
                 rrb.Spatial2DView(name="input colour", origin=f"{base}/camera/image"),
-                rrb.Spatial2DView(name="input depth", origin=f"{base}/camera/depth"),
+                rrb.Spatial2DView(name="input depth", origin=f"{base}/input_depth"),
             ),
             column_shares=[3, 1],
         ),

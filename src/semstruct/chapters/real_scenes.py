@@ -242,11 +242,13 @@ def learned_weights(method: str, root: str | Path = ".") -> Path:
     Raises
     ------
     FileNotFoundError
-        naming the file and the command that makes it.
+        naming the file and the command that makes it (or that none does yet).
     """
     relative, command = LEARNED_WEIGHTS[method]
     path = Path(root) / relative
     if not path.is_file():
+        if command is None:
+            raise FileNotFoundError(f"{method} needs the network trained on synthetic rooms at {path}, and no stage saves it yet")
         raise FileNotFoundError(f"{method} needs the network trained on synthetic rooms at {path}; make it with `{command}`")
     return path
 
