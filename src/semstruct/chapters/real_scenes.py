@@ -287,11 +287,13 @@ def _tsdf_ransac(views: RoomViews, settings: RealSceneSettings) -> tuple[np.ndar
     return verts, faces, labels
 
 
-def _peac(views: RoomViews, settings: RealSceneSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _peac(views: RoomViews, settings: RealSceneSettings, progress: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from tqdm import tqdm
+
     from semstruct.methods.planarrecon.tracking import heuristic_track
 
     per_frame = []
-    for frame, pose in zip(views.frames, views.poses):
+    for frame, pose in tqdm(list(zip(views.frames, views.poses)), desc="PEAC", unit="frame", disable=not progress):
         depth = frame.depth.astype(np.float64)
         planes, labels = peac_planes(depth, views.K, pose)
         points, pix = backproject(np.where(labels > 0, depth, 0.0), views.K, pose)
@@ -340,7 +342,7 @@ def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None
     track : bool
         ``planarnerf-ss`` only: track the poses of every frame after the first.
     progress : bool
-        a progress bar over frames (PlanarNeRF-SS).
+        a progress bar over frames (PlanarNeRF-SS, PEAC; TSDF fusion takes well under a second per frame).
 
     Returns
     -------
@@ -360,7 +362,7 @@ def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None
     elif method == "tsdf-ransac":
         verts, faces, labels = _tsdf_ransac(scene.views, settings)
     else:
-        verts, faces, labels = _peac(scene.views, settings)
+        verts, faces, labels = _peac(scene.views, settings, progress)
     return PlaneMesh(method, verts, faces, labels, time.perf_counter() - start, poses)
 
 
