@@ -80,10 +80,11 @@ def test_scene_without_poses_is_refused(tmp_path, capsys):
 
 
 @needs_redkitchen
-def test_learned_method_with_weights_says_it_is_not_wired_yet(tmp_path, capsys):
+def test_learned_method_with_a_broken_weights_file_names_it(tmp_path, capsys):
     weights = tmp_path / "reports/ch2_uniplane/models/uniplane.pt"
     weights.parent.mkdir(parents=True)
-    weights.write_bytes(b"")
+    weights.write_bytes(b"not a checkpoint")
+    (weights.parent.parent / "run.json").write_text('{"params": {}}')
     out = tmp_path / "out"
     assert main(["planes", str(REDKITCHEN), "--method", "uniplane", "--frames", "0:1", "--root", str(tmp_path), "--out", str(out)]) == 2
-    assert "trained on synthetic rooms on real scenes is not wired yet" in capsys.readouterr().err and not out.exists()
+    assert "uniplane.pt" in capsys.readouterr().err and not out.exists()

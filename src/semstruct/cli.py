@@ -196,7 +196,7 @@ def _cmd_planes(args: argparse.Namespace) -> int:
     settings = RealSceneSettings(width=args.width)
     scene = load_scene(folder, layout, args.frames, settings=settings)
     print(f"{folder}: {layout}, {len(scene.frame_ids)} frames at {scene.views.frames[0].depth.shape[1]}x{scene.views.frames[0].depth.shape[0]}; {args.method}", file=sys.stderr)
-    mesh = run_method(args.method, scene, settings, track=args.track, progress=True)
+    mesh = run_method(args.method, scene, settings, track=args.track, progress=True, root=args.root)
     metrics = depth_agreement(mesh, scene, settings) | trajectory_errors(mesh, scene)
     write_plane_outputs(out, scene, mesh, metrics)
     print(

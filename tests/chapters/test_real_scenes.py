@@ -143,3 +143,27 @@ def test_a_chapter_section_runs_the_methods_and_draws_the_panels():
     error = panels[3][1].reshape(-1, 3).astype(int)
     drawn = (scene.views.frames[1].depth > 0).ravel()
     assert np.mean(error[drawn, 1] > error[drawn, 0]) > 0.8
+
+
+@needs_redkitchen
+@pytest.mark.parametrize("method", ["uniplane", "planarrecon"])
+def test_chapter2_networks_run_on_real_frames_and_say_they_were_trained_on_synthetic_rooms(tmp_path, kitchen, method, one_torch_thread):
+    import json
+
+    import torch
+
+    from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet
+
+    torch.manual_seed(0)
+    cfg = UniPlaneConfig(alpha=0.25, feature_channels=8, width=8, trunk_layers=1, embed_dim=8, n_queries=4, decoder_layers=1, heads=2,
+                         use_queries=method == "uniplane")
+    models = tmp_path / "reports/ch2_uniplane/models"
+    models.mkdir(parents=True)
+    torch.save({"config": cfg.__dict__, "state_dict": UniPlaneNet(cfg).state_dict()}, models / f"{method}.pt")
+    params = {"width": 32, "voxel_size": 0.16, "occupancy_threshold": 0.5, "class_threshold": 0.5, "mask_threshold": 0.5, "plane_params": "query"}
+    (models.parent / "run.json").write_text(json.dumps({"params": params}))
+    mesh = run_method(method, kitchen, SMALL, root=tmp_path)
+    assert "trained by Chapter 2 on synthetic procedural rooms" in mesh.note
+    assert len(mesh.vertices) > 0 and mesh.labels.min() >= 0 and len(mesh.labels) == len(mesh.vertices)
+    with pytest.raises(FileNotFoundError, match="make it with `dvc repro ch2_uniplane`"):
+        run_method(method, kitchen, SMALL, root=tmp_path / "elsewhere")

@@ -9,7 +9,7 @@ from __future__ import annotations
 __all__ = ["GEOMETRIC_METHODS", "LEARNED_WEIGHTS", "METHODS"]
 
 GEOMETRIC_METHODS = ("planarnerf-ss", "tsdf-ransac", "peac")
-"""Methods that need no trained network."""
+"""Methods that need no trained network (``uniplane`` and ``planarrecon`` run Chapter 2's saved ones)."""
 
 LEARNED_WEIGHTS = {
     "uniplane": ("reports/ch2_uniplane/models/uniplane.pt", "dvc repro ch2_uniplane"),

@@ -25,9 +25,11 @@ The ``semstruct planes`` tool and the chapters' real-scene sections share this c
 * :func:`plane_table` lists each plane's ``(n, d)`` (least squares on its vertices,
   Eq. (7.6)), area and vertex count.
 
-The learned methods of the chapters (``uniplane``, ``planarrecon``, ``ominiplane``) need the
-networks that Chapter 2 / §7.1 trained on synthetic rooms; :func:`learned_weights` names the
-file and how to make it.
+``uniplane`` and ``planarrecon`` run Chapter 2's saved networks (trained on synthetic
+procedural rooms; the mesh's ``note`` says so) on fragments of 9 consecutive frames at
+Chapter 2's image size and voxel grid, and their planes are shown on the fused TSDF mesh
+like PEAC's. ``ominiplane`` is not wired: §7.1 saves no network. :func:`learned_weights`
+names a missing weights file and how to make it.
 """
 
 from __future__ import annotations
@@ -329,13 +331,84 @@ def _planarnerf(views: RoomViews, settings: RealSceneSettings, track: bool, prog
     return verts, faces, _compact(labels), (result.poses if track else None)
 
 
-def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None = None, *, track: bool = False, progress: bool = False) -> PlaneMesh:
+SYNTHETIC_NOTE = (
+    "{method}: the network was trained by Chapter 2 on synthetic procedural rooms ({path}); "
+    "on a real capture it runs out of its training domain"
+)
+
+
+def _ch2_fragments(views: RoomViews, params: dict, per_fragment: int = 9) -> list:
+    """The frames cut into fragments of ``per_fragment`` consecutive keyframes at Chapter 2's image size and voxel grid.
+
+    Each fragment's grid is the box of its frustums up to 3 m (PlanarRecon's
+    ``compute_global_volume``); TSDF and occupancy come from the measured depth; plane
+    labels are unknown (zeros).
+    """
+    from semstruct.data.formats.rgbd_scene import resize_views
+    from semstruct.geometry.plane_voxels import frustum_volume, occupancy
+    from semstruct.types.fragments import Fragment
+
+    small = resize_views(views, int(params["width"]))
+    voxel = float(params["voxel_size"])
+    h, w = small.frames[0].depth.shape
+    fragments = []
+    for fid, start in enumerate(range(0, len(small.frames), per_fragment)):
+        idx = np.arange(start, min(start + per_fragment, len(small.frames)))
+        poses = small.poses[idx]
+        depths = np.stack([np.where(small.frames[i].depth <= 3.0, small.frames[i].depth, 0.0) for i in idx]).astype(np.float32)
+        origin, dims = frustum_volume(small.K, poses, w, h, voxel_size=voxel, max_depth=3.0)
+        tsdf, weight = fuse_tsdf(list(depths), small.K, poses, origin, dims, voxel, trunc_voxels=2.0)
+        fragments.append(Fragment(
+            scene=0, fragment_id=fid, frame_ids=idx, K=small.K, poses=poses,
+            colors=np.stack([small.frames[i].color for i in idx]), depths=depths, plane_ids=np.zeros(depths.shape, np.int32),
+            origin=origin, voxel_size=voxel, tsdf=tsdf, weight=weight, occupancy=occupancy(tsdf, weight),
+            labels=np.zeros(tsdf.shape, np.int64),
+        ))
+    return fragments
+
+
+def _learned(method: str, views: RoomViews, settings: RealSceneSettings, root: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """UniPlane (query tracking) or PlanarRecon (mean-shift + heuristic tracking) with Chapter 2's saved networks,
+    their planes shown on the fused TSDF mesh of the input (nearest plane point within 1.5 Chapter 2 voxels)."""
+    import json
+
+    from semstruct.methods.uniplane.artifacts import load_uniplane_net
+    from semstruct.methods.uniplane.baselines import planarrecon_planes
+    from semstruct.methods.uniplane.tracking import predict_fragment, query_track
+
+    path = learned_weights(method, root)
+    run_file = path.parent.parent / "run.json"
+    if not run_file.is_file():
+        raise FileNotFoundError(f"{run_file}: missing, the parameters Chapter 2 trained {path.name} with (run `dvc repro ch2_uniplane`)")
+    params = json.loads(run_file.read_text())["params"]
+    net = load_uniplane_net(path)
+    fragments = _ch2_fragments(views, params)
+    thresholds = {k: params[k] for k in ("occupancy_threshold", "class_threshold", "mask_threshold")}
+    if method == "uniplane":
+        planes = query_track(net, fragments, **thresholds, plane_params=params["plane_params"])
+    else:
+        preds = [predict_fragment(net, f, **thresholds) for f in fragments]
+        planes = planarrecon_planes([(p.centers, p.normals, p.offsets, p.plane_centers) for p in preds], voxel_size=float(params["voxel_size"]))
+    verts, faces, _ = _tsdf_mesh(views, settings.voxel_size)
+    labels = np.zeros(len(verts), np.int64)
+    planar = planes.labels > 0
+    if planar.any() and len(verts):
+        dist, nearest = cKDTree(planes.points[planar]).query(verts)
+        labels = np.where(dist <= 1.5 * float(params["voxel_size"]), planes.labels[planar][nearest], 0)
+    return verts, faces, _compact(labels)
+
+
+def run_method(
+    method: str, scene: RealScene, settings: RealSceneSettings | None = None, *, track: bool = False, progress: bool = False,
+    root: str | Path = ".",
+) -> PlaneMesh:
     """Planes of a real scene by one method, as a plane-labelled mesh.
 
     Parameters
     ----------
     method : str
-        one of :data:`GEOMETRIC_METHODS` (see the module docstring).
+        one of :data:`GEOMETRIC_METHODS` (see the module docstring), or ``uniplane`` /
+        ``planarrecon`` with Chapter 2's saved networks (:func:`_learned`).
     scene : RealScene
         frames of :func:`load_scene`.
     settings : RealSceneSettings, optional
@@ -343,6 +416,8 @@ def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None
         ``planarnerf-ss`` only: track the poses of every frame after the first.
     progress : bool
         a progress bar over frames (PlanarNeRF-SS, PEAC; TSDF fusion takes well under a second per frame).
+    root : str or Path
+        repository root holding ``reports/ch2_uniplane`` (learned methods).
 
     Returns
     -------
@@ -353,17 +428,20 @@ def run_method(method: str, scene: RealScene, settings: RealSceneSettings | None
         raise ValueError(f"--method {method!r}: allowed {', '.join(METHODS)}")
     if track and method != "planarnerf-ss":
         raise ValueError(f"--track: only planarnerf-ss tracks camera poses, not {method}")
-    if method in LEARNED_WEIGHTS:
-        raise ValueError(f"--method {method}: running the networks trained on synthetic rooms on real scenes is not wired yet; use one of {', '.join(GEOMETRIC_METHODS)}")
+    if method == "ominiplane":
+        raise ValueError(f"--method {method}: running §7.1's network on real scenes is not wired yet; use one of {', '.join(GEOMETRIC_METHODS)}, uniplane, planarrecon")
     start = time.perf_counter()
-    poses = None
-    if method == "planarnerf-ss":
+    poses, note = None, ""
+    if method in LEARNED_WEIGHTS:
+        verts, faces, labels = _learned(method, scene.views, settings, root)
+        note = SYNTHETIC_NOTE.format(method=method, path=learned_weights(method, root))
+    elif method == "planarnerf-ss":
         verts, faces, labels, poses = _planarnerf(scene.views, settings, track, progress)
     elif method == "tsdf-ransac":
         verts, faces, labels = _tsdf_ransac(scene.views, settings)
     else:
         verts, faces, labels = _peac(scene.views, settings, progress)
-    return PlaneMesh(method, verts, faces, labels, time.perf_counter() - start, poses)
+    return PlaneMesh(method, verts, faces, labels, time.perf_counter() - start, poses, note)
 
 
 def depth_agreement(mesh: PlaneMesh, scene: RealScene, settings: RealSceneSettings | None = None) -> dict[str, float]:

@@ -19,7 +19,7 @@ from semstruct.data.formats.rgbd_frames import RGBDFrames
 from semstruct.types.rgbd_frame import RGBDFrame
 from semstruct.types.room_views import RoomViews
 
-__all__ = ["FORMATS", "detect_format", "read_rgbd_scene", "scene_intrinsics", "scene_views"]
+__all__ = ["FORMATS", "detect_format", "read_rgbd_scene", "scene_intrinsics", "scene_views", "resize_views"]
 
 FORMATS = ("scannet", "replica", "neural_rgbd", "tum", "7scenes")
 """Layouts :func:`read_rgbd_scene` reads."""
@@ -195,3 +195,36 @@ def scene_views(
         K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
         K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
     return RoomViews(None, K, np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4), frames, np.arange(len(frames)))
+
+
+def resize_views(views: RoomViews, width: int) -> RoomViews:
+    """A walkthrough's frames at another width (height keeps the aspect), ``K`` scaled as in :func:`scene_views`.
+
+    Parameters
+    ----------
+    views : RoomViews
+        F frames of one size.
+    width : int
+        new width in pixels.
+
+    Returns
+    -------
+    RoomViews
+        the same poses; colour bilinear, depth and plane ids nearest neighbour.
+    """
+    h, w = views.frames[0].depth.shape
+    out_w, out_h = int(width), max(1, int(round(h * int(width) / w)))
+    frames = [
+        RGBDFrame(
+            _resize(f.color, (out_w, out_h), nearest=False), _resize(f.depth, (out_w, out_h), nearest=True),
+            _resize(f.plane_ids, (out_w, out_h), nearest=True), np.full((out_h, out_w), -1, np.int64),
+        )
+        for f in views.frames
+    ]
+    K = np.array(views.K, dtype=np.float64)
+    sx, sy = out_w / w, out_h / h
+    K[0, 0] *= sx
+    K[1, 1] *= sy
+    K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return RoomViews(views.scene, K, views.poses, frames, views.keyframes)
