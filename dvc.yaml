@@ -13,6 +13,11 @@ stages:
       - src/semstruct/chapters/ch2_uniplane.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
+      - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
       - src/semstruct/core
@@ -61,6 +66,10 @@ stages:
       - src/semstruct/chapters/ch3_planarnerf.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
@@ -255,6 +264,13 @@ stages:
       - src/semstruct/chapters/ch7_omniplane.py
       - src/semstruct/chapters/schema.py
       - src/semstruct/chapters/__init__.py
+      - src/semstruct/chapters/plane_methods.py
+      - src/semstruct/chapters/real_scene_outputs.py
+      - src/semstruct/chapters/real_scene_params.py
+      - src/semstruct/chapters/real_scenes.py
+      - src/semstruct/methods/planarnerf
+      - src/semstruct/methods/planarrecon
+      - src/semstruct/methods/uniplane
       - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
