@@ -159,6 +159,9 @@ def run_chapter(
     finally:
         if rank:
             shutil.rmtree(out, ignore_errors=True)
+            for folder in (out.parent, out.parent.parent):  # reports/.ranks/<chapter>, reports/.ranks
+                if folder.is_dir() and not any(folder.iterdir()):
+                    folder.rmdir()
     seconds = time.perf_counter() - started
     if rank:
         return RunResult(chapter, active, notebook_out, seconds)
