@@ -160,8 +160,10 @@ def run_chapter(
         if rank:
             shutil.rmtree(out, ignore_errors=True)
             for folder in (out.parent, out.parent.parent):  # reports/.ranks/<chapter>, reports/.ranks
-                if folder.is_dir() and not any(folder.iterdir()):
-                    folder.rmdir()
+                try:
+                    folder.rmdir()  # only when empty; another rank may still use it or have removed it
+                except OSError:
+                    pass
     seconds = time.perf_counter() - started
     if rank:
         return RunResult(chapter, active, notebook_out, seconds)
