@@ -11,6 +11,7 @@ looks finished.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import time
@@ -23,6 +24,7 @@ from semstruct import __version__
 from semstruct.chapters import CHAPTERS
 from semstruct.config import chapter_params, load_params_file
 from semstruct.core.atomic import atomic_outputs
+from semstruct.core.progress import terminal_env
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
@@ -99,6 +101,7 @@ def run_chapter(
     notebook_out = out / f"{chapter}.ipynb"
     injected: dict[str, Any] = {**params, "profile": active, "output_dir": str(out.relative_to(root))}
     started = time.perf_counter()
+    os.environ.update(terminal_env())  # the kernel draws its live bars on this terminal
     try:
         papermill.execute_notebook(
             str(notebook_in),

@@ -26,7 +26,7 @@ import pandas as pd
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.nn.text_encoder import CaptionTokenizer, TextEncoder
 from semstruct.nn.view_classifier import ConvEncoder, unit_images

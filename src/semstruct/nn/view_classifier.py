@@ -29,7 +29,7 @@ import pandas as pd
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.types.procedural_object import CATEGORIES
 

@@ -18,7 +18,7 @@ import weakref
 
 import numpy as np
 import trimesh
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.render.textures import procedural_color
 from semstruct.types.plane_scene import PlaneScene

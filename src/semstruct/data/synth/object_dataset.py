@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.data.formats.nerf_transforms import read_transforms, read_transforms_extra, write_transforms
 from semstruct.data.synth.objects import plain_textures, random_object

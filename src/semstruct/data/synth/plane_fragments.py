@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.data.formats.planarrecon_gt import write_fragments, write_planarrecon_annotation, write_voxel_indices
 from semstruct.data.formats.scannet import write_scannet_scene

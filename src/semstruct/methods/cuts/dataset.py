@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.data.formats.video import detect_cuts, read_video, write_mp4
 from semstruct.data.synth.editor import EditedVideo, simulate_edit

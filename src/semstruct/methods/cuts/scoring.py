@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from scipy.signal import find_peaks
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.core.checkpoint import CheckpointError, checkpoint_contents, load_checkpoint
 from semstruct.methods.cuts.clip_sampling import clip_frame_indices, clip_length

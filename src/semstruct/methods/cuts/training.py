@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.cuts.clip_sampling import random_frame_rate
 from semstruct.methods.cuts.features import (

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 import torch
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.ea3d.masks import render_occupancy_masks
 from semstruct.nn.dmtet import DMTet, DMTetConfig, fit_sdf_to_occupancy, sphere_init

@@ -45,7 +45,7 @@ import numpy as np
 import pandas as pd
 import torch
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.nn.hash_grid import HashGrid
 from semstruct.nn.object_field import RaySamples, ray_box, ray_samples, render_rays, view_rays

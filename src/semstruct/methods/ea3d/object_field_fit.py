@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import torch
 import torch.nn.functional as F
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.nn.object_field import ObjectField, ray_box, render_rays, view_rays
 

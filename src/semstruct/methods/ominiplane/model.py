@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from scipy.optimize import linear_sum_assignment
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.geometry.planes import canonical_plane, fit_plane_lstsq
 from semstruct.geometry.ransac import ransac_plane

@@ -34,7 +34,7 @@ import pandas as pd
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding
 from semstruct.methods.orientdream.unet import ConditionalUNet

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 import torch
 import torch.nn.functional as F
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.orientdream.diffusion import Condition, NoiseSchedule, guided_eps, make_condition, sds_grad
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding, view_suffix

@@ -41,7 +41,7 @@ from dataclasses import field as dataclass_field
 import numpy as np
 import pandas as pd
 import torch
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.geometry.camera import backproject, normals_from_depth
 from semstruct.methods.planarnerf.field import (

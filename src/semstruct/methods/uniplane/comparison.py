@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.core.resource_usage import measure
 from semstruct.methods.planarrecon.tracking import heuristic_track

@@ -23,7 +23,7 @@ import pandas as pd
 import torch
 import trimesh
 from torch.nn import functional as F
-from tqdm.auto import trange
+from semstruct.core.progress import trange
 
 from semstruct.render.plane_render import (
     RayHits,

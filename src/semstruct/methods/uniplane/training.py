@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 import torch
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.uniplane.loss import (
     NO_OBJECT_WEIGHT,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.stats import kendalltau
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.metrics.wireframe import MetricSpec
 from semstruct.stats.preferences import (

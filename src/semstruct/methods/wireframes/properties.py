@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.data.synth.buildings import random_building
 from semstruct.data.synth.corruptions import add_wrong_edges, delete_vertex, move_vertices

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import torch
 from scipy import ndimage
-from tqdm.auto import tqdm
+from semstruct.core.progress import tqdm
 
 from semstruct.methods.ea3d.segmenter._checks import _channels, _is_int, _positive_int
 from semstruct.methods.ea3d.segmenter.images import _check_images, _resize_images, _resize_labels, _unit_images
