@@ -42,6 +42,7 @@ def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.nd
             vertex_positions=corners,
             triangle_indices=np.arange(len(corners)).reshape(-1, 3),
             vertex_colors=np.repeat(colours[face_ids], 3, axis=0),
+            class_ids=np.repeat(np.asarray(face_ids, dtype=np.uint16), 3),  # hover names the plane (annotation context)
         ),
         static=True,
     )

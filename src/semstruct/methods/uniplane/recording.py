@@ -9,15 +9,19 @@ method's own instance ids.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from semstruct.geometry.plane_sets import patch_mesh
 from semstruct.types.fragments import FragmentScene
 from semstruct.types.plane_set import PlaneSet
+from semstruct.viz.blueprint import scene_tabs
 from semstruct.viz.plane_recording import log_camera, log_face_labelled_mesh, log_labelled_points, log_plane_annotations
 
-__all__ = ["log_room", "log_fragment_occupancy", "log_method_planes"]
+__all__ = ["log_room", "log_fragment_occupancy", "log_method_planes", "room_layout"]
 
 
 def log_room(rec: rr.RecordingStream, base: str, room: FragmentScene) -> None:
@@ -42,8 +46,52 @@ def log_fragment_occupancy(rec: rr.RecordingStream, base: str, room: FragmentSce
     rec.reset_time()
 
 
-def log_method_planes(rec: rr.RecordingStream, base: str, method: str, plane_set: PlaneSet) -> None:
-    """A method's scene planes as a voxel-square mesh coloured by its instance ids (static)."""
+def log_method_planes(rec: rr.RecordingStream, base: str, method: str, plane_set: PlaneSet) -> bool:
+    """A method's scene planes as a voxel-square mesh coloured by its instance ids (static).
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        the chapter recording.
+    base : str
+        the room's entity path.
+    method : str
+        the method's entity name (logged as ``<base>/<method>/planes``).
+    plane_set : PlaneSet
+        its planes.
+
+    Returns
+    -------
+    bool
+        whether anything was logged (a method that found no plane logs nothing).
+    """
     vertices, triangles, labels = patch_mesh(plane_set)
     if len(triangles):
         log_face_labelled_mesh(rec, f"{base}/{method}/planes", vertices, triangles, labels)
+    return bool(len(triangles))
+
+
+def room_layout(rooms: Mapping[str, Mapping[str, str]], *, textured: Sequence[str] = ()) -> rrb.Tabs:
+    """Tabs per validation room: GT planes beside each method's planes, the keyframe below.
+
+    Parameters
+    ----------
+    rooms : Mapping[str, Mapping[str, str]]
+        room entity path → (method label → the entity name :func:`log_method_planes`
+        logged it under).
+    textured : Sequence[str], optional
+        the rooms that also hold ``uniplane_textured`` (the §2.4 texture refinement).
+
+    Returns
+    -------
+    rerun.blueprint.Tabs
+        for :func:`semstruct.viz.blueprint.send_layout` on the ``frame`` timeline.
+    """
+    scenes = {}
+    for base, methods in rooms.items():
+        parts = {"GT planes (evaluation points)": ["gt/points"], **{label: [entity] for label, entity in methods.items()}}
+        if base in textured:
+            parts["UniPlane, textured"] = ["uniplane_textured"]
+        parts["occupancy of the current fragment, keyframe camera"] = ["occupancy", "camera"]
+        scenes[base] = parts
+    return scene_tabs(scenes, images={base: {"input keyframe": "camera"} for base in rooms}, names={b: b.split("/", 1)[-1] for b in rooms})
