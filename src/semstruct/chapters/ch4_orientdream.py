@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field
@@ -211,3 +211,60 @@ def progress_logger(params: Ch4OrientdreamParams, rec: Any, method: str, pose: n
             rec.log(path, rr.Image(to_uint8(render_ring(params, field, pose))[0]))
 
     return on_step
+
+
+def scene_slug(method: str, prompt_index: int) -> str:
+    """The recording's name of one text-to-3D scene: ``orientdream/<slug>`` (``"orientdream_sds_0"``).
+
+    Parameters
+    ----------
+    method : str
+        a row of Table 4.1 (``"OrientDream-SDS"``).
+    prompt_index : int
+        the prompt's index in the text-to-3D prompt list.
+
+    Returns
+    -------
+    str
+        the slug.
+    """
+    return f"{method.lower().replace('-', '_')}_{prompt_index}"
+
+
+def recording_layout(methods: Sequence[str], prompts: Sequence[str], ring_views: int) -> Any:
+    """The Chapter 4 blueprint: per prompt a column per method (its mesh on the camera ring, the ring renders), then the optimisation.
+
+    Parameters
+    ----------
+    methods : Sequence[str]
+        the Table 4.1 rows, in order.
+    prompts : Sequence[str]
+        the text-to-3D prompts (one tab each).
+    ring_views : int
+        the renders per ring (``orientdream/<slug>/ring/view<v>``).
+
+    Returns
+    -------
+    rerun.blueprint.Tabs
+        for :func:`semstruct.viz.blueprint.send_layout`; the last tab shows each method's
+        render from one pose on the ``step`` timeline while it optimises (first prompt).
+    """
+    import rerun.blueprint as rrb
+
+    tabs = []
+    for k, prompt in enumerate(prompts):
+        columns = []
+        for method in methods:
+            origin = f"orientdream/{scene_slug(method, k)}"
+            ring = [rrb.Spatial2DView(name=f"view {v}", origin=f"{origin}/ring/view{v}") for v in range(ring_views)]
+            columns.append(
+                rrb.Vertical(
+                    rrb.Spatial3DView(name=f"{method}: mesh and camera ring", origin=origin),
+                    rrb.Grid(*ring, grid_columns=max(1, min(4, ring_views))),
+                    row_shares=[2, 1],
+                )
+            )
+        tabs.append(rrb.Horizontal(*columns, name=f"prompt {k}: {prompt}"))
+    progress = [rrb.Spatial2DView(name=f"{m} (step)", origin=f"orientdream/progress/{m.lower().replace('-', '_')}/render") for m in methods]
+    tabs.append(rrb.Horizontal(*progress, name="optimisation, one view on the step timeline"))
+    return rrb.Tabs(*tabs)

@@ -12,10 +12,11 @@ from collections.abc import Sequence
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from semstruct.methods.cuts.scoring import CutCurves
 
-__all__ = ["log_cut_video"]
+__all__ = ["log_cut_video", "video_layout"]
 
 _COLORS = {"start": (255, 140, 0), "end": (220, 30, 30), "detected": (90, 90, 90)}
 
@@ -52,6 +53,9 @@ def log_cut_video(
         "start": (np.asarray(start_points, np.int64), curves.start),
         "end": (np.asarray(end_points, np.int64), curves.end),
     }
+    rec.set_time("frame", sequence=0)
+    counts = ", ".join(f"{len(at)} {name} cut{'s' if len(at) != 1 else ''}" for name, (at, _) in markers.items())
+    rec.log(f"{entity}/events", rr.TextLog(f"{len(frames)} frames: {counts}"))
     for name, (at, curve) in markers.items():
         rec.log(f"{entity}/cuts/{name}", rr.SeriesPoints(colors=[_COLORS[name]], names=[f"{name} cut"], markers=["circle"], marker_sizes=[4.0]), static=True)
         values = np.ones(len(at)) if curve is None else curve[at]
@@ -60,3 +64,34 @@ def log_cut_video(
             rec.set_time("frame", sequence=int(f))
             label = "shot cut detected" if name == "detected" else f"suggested {name} point"
             rec.log(f"{entity}/events", rr.TextLog(f"{label} at frame {int(f)}"))
+
+
+def video_layout(videos: Sequence[str]) -> rrb.Tabs:
+    """Tabs per video logged by :func:`log_cut_video`: the frame, its start/end curves with the cuts below, the markers' log.
+
+    Parameters
+    ----------
+    videos : Sequence[str]
+        the ``entity`` of each call of :func:`log_cut_video`.
+
+    Returns
+    -------
+    rerun.blueprint.Tabs
+        for :func:`semstruct.viz.blueprint.send_layout` on the ``frame`` timeline.
+    """
+    return rrb.Tabs(
+        *(
+            rrb.Vertical(
+                rrb.Spatial2DView(name="video", origin=f"{video}/video"),
+                rrb.TimeSeriesView(
+                    name="start (orange) and end (red) scores; suggested cuts as dots, shot cuts grey",
+                    origin=video,
+                    contents=["$origin/scores/**", "$origin/cuts/**"],
+                ),
+                rrb.TextLogView(name="cuts", origin=f"{video}/events"),
+                row_shares=[3, 2, 1],
+                name=video.rsplit("/", 1)[-1],
+            )
+            for video in videos
+        )
+    )
