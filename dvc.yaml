@@ -35,6 +35,7 @@ stages:
       - profiles.paper.ch2_uniplane
     outs:
       - reports/ch2_uniplane/ch2_uniplane.ipynb
+      - reports/ch2_uniplane/ch2_uniplane.html
       - reports/ch2_uniplane/ch2_uniplane.rrd
       - reports/ch2_uniplane/figures
       - reports/ch2_uniplane/tables
@@ -81,6 +82,7 @@ stages:
       - profiles.paper.ch3_planarnerf
     outs:
       - reports/ch3_planarnerf/ch3_planarnerf.ipynb
+      - reports/ch3_planarnerf/ch3_planarnerf.html
       - reports/ch3_planarnerf/ch3_planarnerf.rrd
       - reports/ch3_planarnerf/figures
       - reports/ch3_planarnerf/tables
@@ -122,6 +124,7 @@ stages:
       - profiles.paper.ch4_orientdream
     outs:
       - reports/ch4_orientdream/ch4_orientdream.ipynb
+      - reports/ch4_orientdream/ch4_orientdream.html
       - reports/ch4_orientdream/ch4_orientdream.rrd
       - reports/ch4_orientdream/figures
       - reports/ch4_orientdream/tables
@@ -168,6 +171,7 @@ stages:
       - profiles.paper.ch5_ea3d
     outs:
       - reports/ch5_ea3d/ch5_ea3d.ipynb
+      - reports/ch5_ea3d/ch5_ea3d.html
       - reports/ch5_ea3d/ch5_ea3d.rrd
       - reports/ch5_ea3d/figures
       - reports/ch5_ea3d/tables
@@ -210,6 +214,7 @@ stages:
       - profiles.paper.ch7_wireframes
     outs:
       - reports/ch7_wireframes/ch7_wireframes.ipynb
+      - reports/ch7_wireframes/ch7_wireframes.html
       - reports/ch7_wireframes/ch7_wireframes.rrd
       - reports/ch7_wireframes/figures
       - reports/ch7_wireframes/tables
@@ -251,6 +256,7 @@ stages:
       - profiles.paper.ch7_omniplane
     outs:
       - reports/ch7_omniplane/ch7_omniplane.ipynb
+      - reports/ch7_omniplane/ch7_omniplane.html
       - reports/ch7_omniplane/ch7_omniplane.rrd
       - reports/ch7_omniplane/figures
       - reports/ch7_omniplane/tables
@@ -292,6 +298,7 @@ stages:
       - profiles.paper.ch6_cuts
     outs:
       - reports/ch6_cuts/ch6_cuts.ipynb
+      - reports/ch6_cuts/ch6_cuts.html
       - reports/ch6_cuts/ch6_cuts.rrd
       - reports/ch6_cuts/cut_model.pt
       - reports/ch6_cuts/figures
@@ -325,6 +332,7 @@ stages:
       - reports/ch6_cuts/run.json
     outs:
       - reports/README.md
+      - reports/index.html
 
 # Axes and titles of the curves the chapters write under reports/<chapter>/plots/.
 plots:

@@ -2,7 +2,7 @@
 
     semstruct run <chapter> [--profile P] [--root DIR]   execute one chapter notebook
     semstruct run all [--profile P]                      every chapter, then the report
-    semstruct report [--root DIR]                        render reports/README.md
+    semstruct report [--root DIR]                        render reports/README.md and reports/index.html
     semstruct synth room --out DIR [--seed S] [--frames N] [--width W] [--height H]
                                                          one generated room as a ScanNet raw export
     semstruct cuts VIDEO [--model PATH] [--out JSON] [--plot PNG] [--snap START,END] [--force]
@@ -30,6 +30,7 @@ from semstruct.config import PROFILES, ParamsError
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from semstruct.report.index_page import write_index
     from semstruct.report.readme import write_readme
     from semstruct.run import ChapterFailed, run_chapter
 
@@ -46,16 +47,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return 1
         print(f"{chapter}: {result.profile} profile, {result.seconds:.1f} s -> {result.notebook}")
     if args.chapter == "all":
-        print(f"report: {write_readme(Path(args.root))}")
+        print(f"report: {write_readme(Path(args.root))}, {write_index(Path(args.root))}")
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from semstruct.report.index_page import write_index
     from semstruct.report.readme import write_readme
 
     root = input_dir("--root", args.root)
     writable_dir("--root", args.root, root / "reports")
-    print(f"report: {write_readme(root)}")
+    print(f"report: {write_readme(root)}, {write_index(root)}")
     return 0
 
 

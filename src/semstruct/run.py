@@ -27,6 +27,15 @@ from semstruct.core.atomic import atomic_outputs
 from semstruct.core.progress import terminal_env
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
+
+# nbconvert's lab page without the scripts it loads from a CDN (require.js, MathJax, mermaid,
+# the widget renderer): the page then opens with no network. Figures are embedded PNGs already.
+_OFFLINE_PAGE = """{%- extends 'lab/index.html.j2' -%}
+{%- block html_head_js -%}{%- endblock html_head_js -%}
+{%- block jupyter_widgets -%}{%- endblock jupyter_widgets -%}
+{%- block html_head_js_mathjax -%}{%- endblock html_head_js_mathjax -%}
+{%- block html_head_js_mermaidjs -%}{%- endblock html_head_js_mermaidjs -%}
+"""
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
 
 
@@ -54,6 +63,36 @@ def _fresh_dir(path: Path) -> None:
         shutil.rmtree(path)
     for sub in OUTPUT_SUBDIRS:
         (path / sub).mkdir(parents=True)
+
+
+def export_page(notebook: Path) -> Path:
+    """Write an executed notebook as a self-contained HTML page beside it (``<chapter>.html``).
+
+    nbconvert's lab template with images embedded and none of its CDN scripts, so the page
+    needs no network to open.
+
+    Parameters
+    ----------
+    notebook : Path
+        the executed ``.ipynb``.
+
+    Returns
+    -------
+    Path
+        the page.
+    """
+    import jinja2
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    exporter = HTMLExporter(
+        template_file="offline.html.j2", extra_loaders=[jinja2.DictLoader({"offline.html.j2": _OFFLINE_PAGE})], embed_images=True
+    )
+    body, _ = exporter.from_notebook_node(nbformat.read(notebook, as_version=4))
+    page = notebook.with_suffix(".html")
+    with atomic_outputs(page) as (partial,):
+        partial.write_text(body, encoding="utf-8")
+    return page
 
 
 def run_chapter(
@@ -121,6 +160,7 @@ def run_chapter(
         (out / "FAILED.txt").write_text(message + "\n\n" + "".join(err.traceback) + "\n")
         raise ChapterFailed(message) from None
     seconds = time.perf_counter() - started
+    export_page(notebook_out)
     missing = [name for name in COMPLETION_FILES[1:] if not (out / name).is_file()]
     if missing:
         raise ChapterFailed(f"{chapter}: the notebook finished without writing {', '.join(missing)} in {out}")

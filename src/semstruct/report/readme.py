@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import json
 from pathlib import Path
 from typing import Any
@@ -9,17 +10,20 @@ from typing import Any
 from semstruct.chapters import CHAPTERS
 from semstruct.core.atomic import atomic_outputs
 from semstruct.report.claims import Claim, read_claims
+from semstruct.report.values import brief, effect_of, is_long
 from semstruct.stats.significance import VERDICTS
+
+THUMB_WIDTH = 220
 
 
 def _cell(value: Any) -> str:
-    if isinstance(value, float):
-        text = f"{value:.4g}"
-    elif isinstance(value, (list, dict)):
-        text = json.dumps(value)
-    else:
-        text = str(value)
-    return text.replace("|", "\\|").replace("\n", " ")
+    return brief(value).replace("|", "\\|")
+
+
+def _full(value: Any) -> str:
+    # one line of inline HTML, so it stays inside its table cell (GitHub and the index page render it)
+    text = html.escape(json.dumps(value, ensure_ascii=False, indent=None)).replace("|", "&#124;")
+    return f"<details><summary>all numbers</summary><code>{text}</code></details>"
 
 
 def _verdict(claim: Claim) -> str:
@@ -34,11 +38,28 @@ def verdict_counts(claims: list[Claim]) -> dict[str, int]:
 
 
 def claims_table(claims: list[Claim]) -> str:
-    """The claims as a Markdown table: ref, claim, paper, measured, verdict, note."""
+    """The claims as a Markdown table: ref, claim, paper, measured, verdict, note.
+
+    Values are shortened to one readable line (:func:`semstruct.report.values.brief`); of
+    ``measured`` the table shows the effect and its interval, and a mapping's full numbers
+    sit in a collapsed ``<details>`` in the same cell.
+
+    Parameters
+    ----------
+    claims : list[Claim]
+        one chapter's ledger.
+
+    Returns
+    -------
+    str
+        the Markdown table.
+    """
     lines = ["| ref | claim | paper | measured | verdict | note |", "|---|---|---|---|---|---|"]
     for c in claims:
-        cells = [c.ref, c.claim, c.paper, c.measured, _verdict(c), c.note]
-        lines.append("| " + " | ".join(_cell(v) for v in cells) + " |")
+        measured = _cell(effect_of(c.measured)) + (" " + _full(c.measured) if is_long(c.measured) else "")
+        paper = _cell(c.paper) + (" " + _full(c.paper) if is_long(c.paper) and len(json.dumps(c.paper)) > 110 else "")
+        cells = [_cell(c.ref), _cell(c.claim), paper, measured, _verdict(c), _cell(c.note)]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -66,12 +87,17 @@ def chapter_section(reports: Path, chapter: str) -> str:
         f"{counts['inconclusive']} inconclusive.\n\n",
         claims_table(claims),
         "\n\n",
-        f"Executed notebook: [{chapter}.ipynb]({chapter}/{chapter}.ipynb) · "
-        f"metrics: [metrics.json]({chapter}/metrics.json) · "
-        f"recording: `.venv/bin/rerun reports/{chapter}/{chapter}.rrd`\n",
+        f"Executed notebook: [page]({chapter}/{chapter}.html) · [{chapter}.ipynb]({chapter}/{chapter}.ipynb) · "
+        f"metrics: [metrics.json]({chapter}/metrics.json) · [claims.json]({chapter}/claims.json) · "
+        f"recording: [{chapter}.rrd]({chapter}/{chapter}.rrd), open it with "
+        f"`RERUN_ANALYTICS=false .venv/bin/rerun reports/{chapter}/{chapter}.rrd`\n",
     ]
     if figures:
-        parts.append("\nFigures: " + " · ".join(f"[{p.stem}]({chapter}/figures/{p.name})" for p in figures) + "\n")
+        thumbs = " ".join(
+            f'<a href="{chapter}/figures/{p.name}"><img src="{chapter}/figures/{p.name}" alt="{p.stem}" title="{p.stem}" width="{THUMB_WIDTH}"></a>'
+            for p in figures
+        )
+        parts.append("\nFigures: " + " · ".join(f"[{p.stem}]({chapter}/figures/{p.name})" for p in figures) + "\n\n" + thumbs + "\n")
     if tables:
         parts.append("\nTables: " + " · ".join(f"[{p.stem}]({chapter}/tables/{p.name})" for p in tables) + "\n")
     return "".join(parts)

@@ -25,9 +25,9 @@ def test_pool_layout_gives_each_item_a_view_beside_the_gt(tmp_path):
     assert views_without_data(path) == []
     assert set(entities) == {"corrupted", "fig7_6"} and set(entities["fig7_6"]["b00"].values()) == {"WF1", "WF2", "WF3", "WF4"}
     n_items = sum(len(names) for per in entities.values() for names in per.values())
-    item_views = [v for v in views if "green ≤ 0.25 m" in v.name]
+    item_views = [v for v in views if v.kind == "3D" and v.name != "b00 GT" and "iou" not in v.origin]
     assert len(item_views) == n_items and len([v for v in views if v.name == "b00 GT"]) == len(entities)
-    # each item view shows the GT and exactly one item
+    # each item view shows the GT and exactly one item, the one it is named after
     for v in item_views:
-        assert len(v.contents) == 2 and v.contents[0].endswith("/gt/**") and v.name.split(":")[0] in v.contents[1]
+        assert v.contents == (f"{v.origin}/gt/**", f"{v.origin}/{v.name}/**")
     assert any(v.origin == "/fig7_6/b00/iou_cylinders" for v in views)

@@ -85,7 +85,7 @@ def pool_layout(entities: dict[str, dict[str, dict[str, str]]], thresh: float, *
     entities : dict[str, dict[str, dict[str, str]]]
         what :func:`pool_entities` returns (merged over the pools logged).
     thresh : float
-        the edge-match distance (m), named in every item view's title.
+        the edge-match distance (m), named in every pool's tab title.
     iou_origin : str, optional
         the entity under which :func:`log_iou_cylinders` logged the edge-IoU solids; it gets
         a tab of its own.
@@ -101,14 +101,9 @@ def pool_layout(entities: dict[str, dict[str, dict[str, str]]], thresh: float, *
         for building, names in per_building.items():
             origin = f"{pool_name}/{building}"
             views = [rrb.Spatial3DView(name=f"{building} GT", origin=origin, contents=["$origin/gt/**"])]
-            views += [
-                rrb.Spatial3DView(
-                    name=f"{name}: green ≤ {thresh:g} m of a GT edge, red beyond", origin=origin, contents=["$origin/gt/**", f"$origin/{name}/**"]
-                )
-                for name in names.values()
-            ]
+            views += [rrb.Spatial3DView(name=name, origin=origin, contents=["$origin/gt/**", f"$origin/{name}/**"]) for name in names.values()]
             building_tabs.append(rrb.Grid(*views, name=f"{pool_name} · {building}"))
-        tabs.append(rrb.Tabs(*building_tabs, name=f"pool {pool_name}"))
+        tabs.append(rrb.Tabs(*building_tabs, name=f"pool {pool_name} (grey GT; edges green ≤ {thresh:g} m from a GT edge, red beyond)"))
     if iou_origin is not None:
         tabs.append(rrb.Spatial3DView(name="edge-IoU solids: GT grey, prediction blue", origin=iou_origin))
     return rrb.Tabs(*tabs)
