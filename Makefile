@@ -4,6 +4,8 @@ VENV := .venv
 BIN := $(CURDIR)/$(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 export PATH := $(BIN):$(PATH)
+# Nothing a target runs sends usage data: rerun's viewer and SDK (DVC's is off in .dvc/config).
+export RERUN_ANALYTICS := false
 
 .PHONY: venv repro smoke test test-kernels lab bench
 
