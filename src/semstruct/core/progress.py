@@ -109,7 +109,6 @@ class FinalLineBar(_std_tqdm):
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        self._closing = False
         self._live = None
         terminal = _terminal()
         if terminal is not None and not kwargs.get("disable", False):
@@ -119,6 +118,8 @@ class FinalLineBar(_std_tqdm):
             self._live = _std_tqdm(*args, file=terminal, leave=False, position=row, **live_kwargs)
         kwargs.setdefault("mininterval", float("inf"))
         super().__init__(*args, **kwargs)
+        if "ncols" not in kwargs:
+            self.ncols = None  # tqdm sized it to the terminal behind a kernel's stderr; a notebook line has its own width
 
     def __iter__(self):
         """Yield the iterable's items, counting each (``tqdm.tqdm``'s fast loop would skip the live bar).
@@ -180,26 +181,35 @@ class FinalLineBar(_std_tqdm):
         super().set_description(*args, **kwargs)
 
     def display(self, msg: str | None = None, pos: int | None = None) -> bool:
-        """Write the bar only while closing (its final state).
+        """Draw nothing while the loop runs (:meth:`close` writes the final line).
 
         Parameters
         ----------
         msg, pos
-            as ``tqdm.tqdm.display``.
+            as ``tqdm.tqdm.display``; ignored.
 
         Returns
         -------
         bool
             ``True``, as ``tqdm.tqdm.display``.
         """
-        return super().display(msg, pos) if self._closing else True
+        return True
 
     def close(self) -> None:
-        """Close the terminal's live bar and write this bar's final line (unless ``leave=False``)."""
+        """Close the terminal's live bar and write this bar's final state as one line (none for ``leave=False``)."""
         if self._live is not None:
             self._live.close()
-        self._closing = True
-        super().close()
+        if self.disable:
+            return
+        leave = abs(self.pos) == 0 if self.leave is None else self.leave
+        self._ema_dt = lambda: None  # the overall rate, as tqdm's own final line
+        line = self.__str__()
+        self.disable = True
+        self._decr_instances(self)
+        if leave:
+            # one write, no carriage return: a notebook keeps it as one line of output
+            self.fp.write(line + "\n")
+            self.fp.flush()
 
 
 def _bar_class() -> type[_std_tqdm]:
