@@ -20,6 +20,11 @@ def _cell(value: Any) -> str:
     return brief(value).replace("|", "\\|")
 
 
+def _prose(text: Any) -> str:
+    # claims and notes are read whole
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
 def _full(value: Any) -> str:
     # one line of inline HTML, so it stays inside its table cell (GitHub and the index page render it)
     text = html.escape(json.dumps(value, ensure_ascii=False, indent=None)).replace("|", "&#124;")
@@ -58,7 +63,7 @@ def claims_table(claims: list[Claim]) -> str:
     for c in claims:
         measured = _cell(effect_of(c.measured)) + (" " + _full(c.measured) if is_long(c.measured) else "")
         paper = _cell(c.paper) + (" " + _full(c.paper) if is_long(c.paper) and len(json.dumps(c.paper)) > 110 else "")
-        cells = [_cell(c.ref), _cell(c.claim), paper, measured, _verdict(c), _cell(c.note)]
+        cells = [_prose(c.ref), _prose(c.claim), paper, measured, _verdict(c), _prose(c.note)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
