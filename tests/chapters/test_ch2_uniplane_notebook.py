@@ -12,6 +12,7 @@ from semstruct.data.formats.planarrecon_gt import read_planarrecon_annotation
 from semstruct.data.formats.scannet import read_scannet_scene
 from semstruct.methods.uniplane import UniPlaneConfig, UniPlaneNet
 from semstruct.methods.uniplane.comparison import METHODS
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -64,6 +65,7 @@ def test_figures_models_and_export(out):
 
 def test_recording_has_fragments_occupancy_and_every_method(out):
     paths = set(entity_paths(out / "ch2_uniplane.rrd"))
+    assert recorded_views(out / "ch2_uniplane.rrd") and views_without_data(out / "ch2_uniplane.rrd") == []  # the blueprint names only views with data
     room = "/uniplane/set_A/room0"
     assert {f"{room}/gt/mesh", f"{room}/gt/points", f"{room}/camera/image"} <= paths
     assert f"{room}/occupancy" in paths

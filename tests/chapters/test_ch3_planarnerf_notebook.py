@@ -8,6 +8,7 @@ from ledger import check_ledger
 
 from semstruct.data.formats.neural_rgbd import read_neural_rgbd_scene
 from semstruct.data.formats.replica import read_replica_scene
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -70,6 +71,7 @@ def test_figures_and_scenes_in_the_other_layouts(out):
 
 def test_recording_has_the_online_run_and_the_meshes(out):
     paths = set(entity_paths(out / "ch3_planarnerf.rrd"))
+    assert recorded_views(out / "ch3_planarnerf.rrd") and views_without_data(out / "ch3_planarnerf.rrd") == []  # the blueprint names only views with data
     room = "/planarnerf/set_A/room0"
     assert {f"{room}/camera/image", f"{room}/rendered/depth", f"{room}/rendered/planes", f"{room}/memory_bank/labelled_points", f"{room}/mesh"} <= paths
     assert {f"{room}/final/planarnerf_ss", f"{room}/final/planarnerf_s", f"{room}/gt/points"} <= paths

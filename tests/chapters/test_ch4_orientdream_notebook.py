@@ -9,6 +9,7 @@ from ledger import check_ledger
 
 from semstruct.data.formats.nerf_transforms import read_transforms_extra
 from semstruct.methods.orientdream.variants import ENCODINGS, load_diffusion_model
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -69,5 +70,6 @@ def test_claims_metrics_meshes_and_recording(out):
     figures = {p.name for p in (out / "figures").glob("*.png")}
     assert {"data_examples.png", "training_curves.png", "fig4_6_orientation_control.png", "fig4_7_text_to_3d.png"} <= figures
     paths = set(entity_paths(out / "ch4_orientdream.rrd"))
+    assert recorded_views(out / "ch4_orientdream.rrd") and views_without_data(out / "ch4_orientdream.rrd") == []  # the blueprint names only views with data
     assert "/orientdream/orientdream_decoupled_0/ring/view0/image" in paths
     assert "/orientdream/progress/orientdream_sds/render" in paths

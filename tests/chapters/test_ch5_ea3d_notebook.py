@@ -8,6 +8,7 @@ import trimesh
 from ledger import check_ledger
 
 from semstruct.methods.ea3d.segmenter import load_segmenter
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -61,6 +62,7 @@ def test_claims_metrics_meshes_models_and_recording(out):
     assert {"fig5_3_content_editing.png", "fig5_4_transformations.png", "fig5_5_occupancy_vs_segmenter.png",
             "fig5_6_resolution.png", "fig5_7_mask_initialisation.png"} <= figures
     paths = set(entity_paths(out / "ch5_ea3d.rrd"))
+    assert recorded_views(out / "ch5_ea3d.rrd") and views_without_data(out / "ch5_ea3d.rrd") == []  # the blueprint names only views with data
     scene = "/ea3d/leaf_ladybug_mug"
     assert {f"{scene}/gt/mesh", f"{scene}/views/view0/image", f"{scene}/views/view0/masks", f"{scene}/occupancy/ladybug",
             f"{scene}/occupancy/rest", f"{scene}/dmtet/rest"} <= paths

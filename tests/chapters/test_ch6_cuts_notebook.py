@@ -9,6 +9,7 @@ from ledger import check_ledger
 
 from semstruct.methods.cuts.scoring import load_cut_models
 from semstruct.methods.cuts.table import TABLE_6_1
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -71,6 +72,7 @@ def test_saved_tool_model_is_label_free_and_loads(out):
 
 def test_recording_has_video_scores_and_cut_markers(out):
     paths = set(entity_paths(out / "ch6_cuts.rrd"))
+    assert recorded_views(out / "ch6_cuts.rrd") and views_without_data(out / "ch6_cuts.rrd") == []  # the blueprint names only views with data
     videos = {p.split("/")[2] for p in paths if p.startswith("/cuts/")}
     assert "raw_000" in videos and any(v.startswith("video_") for v in videos)
     name = next(v for v in videos if v.startswith("video_"))

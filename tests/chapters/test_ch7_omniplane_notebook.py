@@ -8,6 +8,7 @@ from ledger import check_ledger
 
 from semstruct.data.formats.plane_ply import read_plane_mesh_ply
 from semstruct.data.formats.scannet import read_scannet_scene
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -53,6 +54,7 @@ def test_scannet_export_and_gt_mesh_read_back(out):
 
 def test_recording_has_meshes_clouds_polygons_and_cameras(out):
     paths = set(entity_paths(out / "ch7_omniplane.rrd"))
+    assert recorded_views(out / "ch7_omniplane.rrd") and views_without_data(out / "ch7_omniplane.rrd") == []  # the blueprint names only views with data
     assert "/ominiplane/room0/gt/mesh" in paths
     assert "/ominiplane/room0/single_view/ominiplane/points" in paths
     assert "/ominiplane/room0/monocular_video/camera/image" in paths

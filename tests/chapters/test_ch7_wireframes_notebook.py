@@ -8,6 +8,7 @@ import pytest
 from ledger import check_ledger
 
 from semstruct.data.formats.obj_wireframe import read_obj_wireframe
+from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
 pytestmark = pytest.mark.slow
@@ -65,6 +66,7 @@ def test_figures_tables_and_wireframes(out):
 
 def test_recording_holds_pools_and_iou_cylinders(out):
     paths = set(entity_paths(out / "ch7_wireframes.rrd"))
+    assert recorded_views(out / "ch7_wireframes.rrd") and views_without_data(out / "ch7_wireframes.rrd") == []  # the blueprint names only views with data
     assert "/fig7_6/b00/gt/edges" in paths
     assert {f"/fig7_6/b00/WF{k}/edges" for k in range(1, 5)} <= paths
     assert any(p.startswith("/corrupted/b00/delete_vertex_s") for p in paths)
