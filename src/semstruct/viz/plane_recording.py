@@ -27,9 +27,28 @@ def log_plane_annotations(rec: rr.RecordingStream, entity: str, n: int) -> None:
     rec.log(entity, rr.AnnotationContext(infos), static=True)
 
 
-def log_labelled_points(rec: rr.RecordingStream, entity: str, points: np.ndarray, labels: np.ndarray, *, radius: float = 0.01) -> None:
-    """A cloud whose points carry plane ids as ``class_ids`` (coloured by the annotation context)."""
-    rec.log(entity, rr.Points3D(points, class_ids=np.asarray(labels, dtype=np.uint16), radii=radius))
+def log_labelled_points(
+    rec: rr.RecordingStream, entity: str, points: np.ndarray, labels: np.ndarray, *, radius: float = 0.01, static: bool = False
+) -> None:
+    """A cloud whose points carry plane ids as ``class_ids`` (coloured by the annotation context).
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        the recording.
+    entity : str
+        the entity path.
+    points : np.ndarray
+        (N, 3) metres.
+    labels : np.ndarray
+        (N,) plane ids (0 = non-planar).
+    radius : float, optional
+        point radius (m).
+    static : bool, optional
+        log it for every time of every timeline (a result that does not change over a run;
+        without it, a cloud logged outside the ``frame`` timeline is hidden on that timeline).
+    """
+    rec.log(entity, rr.Points3D(points, class_ids=np.asarray(labels, dtype=np.uint16), radii=radius), static=static)
 
 
 def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray) -> None:

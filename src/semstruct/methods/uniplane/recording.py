@@ -29,7 +29,7 @@ def log_room(rec: rr.RecordingStream, base: str, room: FragmentScene) -> None:
     log_plane_annotations(rec, base, max(len(room.scene.planes), 1))
     mesh = room.scene.mesh
     log_face_labelled_mesh(rec, f"{base}/gt/mesh", mesh.vertices, mesh.faces, room.scene.face_plane_ids)
-    log_labelled_points(rec, f"{base}/gt/points", room.gt_points, room.gt_labels, radius=0.02)
+    log_labelled_points(rec, f"{base}/gt/points", room.gt_points, room.gt_labels, radius=0.02, static=True)
     for frag in room.fragments:
         for frame_id, pose, color in zip(frag.frame_ids, frag.poses, frag.colors):
             rec.set_time("frame", sequence=int(frame_id))
