@@ -67,6 +67,38 @@ def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.nd
     )
 
 
+def log_labelled_mesh(
+    rec: rr.RecordingStream, entity: str, vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, *, static: bool = False
+) -> None:
+    """A mesh whose vertices carry plane ids: coloured by :func:`plane_palette`, ids as ``class_ids`` for hover.
+
+    rerun 0.41 does not colour a ``Mesh3D`` from its ``class_ids`` (a mesh with ids only is
+    drawn white on the viewer's white background), so the colours are explicit.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        the recording.
+    entity : str
+        the entity path.
+    vertices : np.ndarray
+        (V, 3) metres.
+    faces : np.ndarray
+        (F, 3) vertex indices.
+    labels : np.ndarray
+        (V,) plane ids (0 = non-planar; negative ids are drawn as 0).
+    static : bool, optional
+        log it for every time of every timeline.
+    """
+    ids = np.clip(np.asarray(labels, dtype=np.int64), 0, None)
+    colours = plane_palette(int(ids.max(initial=0)))[ids]
+    rec.log(
+        entity,
+        rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces, vertex_colors=colours, class_ids=ids.astype(np.uint16)),
+        static=static,
+    )
+
+
 def plane_polygons(points: np.ndarray, labels: np.ndarray, planes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each plane as the convex polygon of its points projected onto it, fan-triangulated.
 
