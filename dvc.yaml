@@ -47,6 +47,7 @@ stages:
           persist: true
           cache: false
       - reports/ch2_uniplane/ch2_uniplane.ipynb
+      - reports/ch2_uniplane/ch2_uniplane.html
       - reports/ch2_uniplane/ch2_uniplane.rrd
       - reports/ch2_uniplane/figures
       - reports/ch2_uniplane/tables
@@ -102,6 +103,7 @@ stages:
           persist: true
           cache: false
       - reports/ch3_planarnerf/ch3_planarnerf.ipynb
+      - reports/ch3_planarnerf/ch3_planarnerf.html
       - reports/ch3_planarnerf/ch3_planarnerf.rrd
       - reports/ch3_planarnerf/figures
       - reports/ch3_planarnerf/tables
@@ -148,6 +150,7 @@ stages:
           persist: true
           cache: false
       - reports/ch4_orientdream/ch4_orientdream.ipynb
+      - reports/ch4_orientdream/ch4_orientdream.html
       - reports/ch4_orientdream/ch4_orientdream.rrd
       - reports/ch4_orientdream/figures
       - reports/ch4_orientdream/tables
@@ -199,6 +202,7 @@ stages:
           persist: true
           cache: false
       - reports/ch5_ea3d/ch5_ea3d.ipynb
+      - reports/ch5_ea3d/ch5_ea3d.html
       - reports/ch5_ea3d/ch5_ea3d.rrd
       - reports/ch5_ea3d/figures
       - reports/ch5_ea3d/tables
@@ -246,6 +250,7 @@ stages:
           persist: true
           cache: false
       - reports/ch7_wireframes/ch7_wireframes.ipynb
+      - reports/ch7_wireframes/ch7_wireframes.html
       - reports/ch7_wireframes/ch7_wireframes.rrd
       - reports/ch7_wireframes/figures
       - reports/ch7_wireframes/tables
@@ -299,6 +304,7 @@ stages:
           persist: true
           cache: false
       - reports/ch7_omniplane/ch7_omniplane.ipynb
+      - reports/ch7_omniplane/ch7_omniplane.html
       - reports/ch7_omniplane/ch7_omniplane.rrd
       - reports/ch7_omniplane/figures
       - reports/ch7_omniplane/tables
@@ -345,6 +351,7 @@ stages:
           persist: true
           cache: false
       - reports/ch6_cuts/ch6_cuts.ipynb
+      - reports/ch6_cuts/ch6_cuts.html
       - reports/ch6_cuts/ch6_cuts.rrd
       - reports/ch6_cuts/cut_model.pt
       - reports/ch6_cuts/figures
@@ -378,6 +385,7 @@ stages:
       - reports/ch6_cuts/run.json
     outs:
       - reports/README.md
+      - reports/index.html
 
 # Axes and titles of the curves the chapters write under reports/<chapter>/plots/.
 plots:

@@ -2,7 +2,7 @@
 
     semstruct run <chapter> [--profile P] [--root DIR]   execute one chapter notebook
     semstruct run all [--profile P]                      every chapter, then the report
-    semstruct report [--root DIR]                        render reports/README.md
+    semstruct report [--root DIR]                        render reports/README.md and reports/index.html
     semstruct train <chapter> [--nproc N] [--profile P] [--torchrun-args "..."]
                                                          a chapter under torchrun: its trainings
                                                          in DDP, checkpoints for the next run
@@ -37,6 +37,7 @@ from semstruct.config import PROFILES, ParamsError
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from semstruct.report.index_page import write_index
     from semstruct.report.readme import write_readme
     from semstruct.run import ChapterFailed, run_chapter
 
@@ -53,7 +54,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return 1
         print(f"{chapter}: {result.profile} profile, {result.seconds:.1f} s -> {result.notebook}")
     if args.chapter == "all":
-        print(f"report: {write_readme(Path(args.root))}")
+        print(f"report: {write_readme(Path(args.root))}, {write_index(Path(args.root))}")
     return 0
 
 
@@ -116,11 +117,12 @@ def _duration(seconds: float) -> str:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from semstruct.report.index_page import write_index
     from semstruct.report.readme import write_readme
 
     root = input_dir("--root", args.root)
     writable_dir("--root", args.root, root / "reports")
-    print(f"report: {write_readme(root)}")
+    print(f"report: {write_readme(root)}, {write_index(root)}")
     return 0
 
 

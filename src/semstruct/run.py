@@ -29,9 +29,19 @@ from semstruct import __version__
 from semstruct.chapters import CHAPTERS
 from semstruct.config import chapter_params, load_params_file, runtime_params
 from semstruct.core.atomic import atomic_outputs
+from semstruct.core.progress import terminal_env
 from semstruct.core.runtime import environment
 
 COMPLETION_FILES = ("run.json", "metrics.json", "claims.json")
+
+# nbconvert's lab page without the scripts it loads from a CDN (require.js, MathJax, mermaid,
+# the widget renderer): the page then opens with no network. Figures are embedded PNGs already.
+_OFFLINE_PAGE = """{%- extends 'lab/index.html.j2' -%}
+{%- block html_head_js -%}{%- endblock html_head_js -%}
+{%- block jupyter_widgets -%}{%- endblock jupyter_widgets -%}
+{%- block html_head_js_mathjax -%}{%- endblock html_head_js_mathjax -%}
+{%- block html_head_js_mermaidjs -%}{%- endblock html_head_js_mermaidjs -%}
+"""
 OUTPUT_SUBDIRS = ("figures", "tables", "plots")
 CHECKPOINTS = "checkpoints"
 
@@ -82,6 +92,36 @@ def _environment(variables: dict[str, str]) -> Iterator[None]:
                 os.environ.pop(name, None)
             else:
                 os.environ[name] = value
+
+
+def export_page(notebook: Path) -> Path:
+    """Write an executed notebook as a self-contained HTML page beside it (``<chapter>.html``).
+
+    nbconvert's lab template with images embedded and none of its CDN scripts, so the page
+    needs no network to open.
+
+    Parameters
+    ----------
+    notebook : Path
+        the executed ``.ipynb``.
+
+    Returns
+    -------
+    Path
+        the page.
+    """
+    import jinja2
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    exporter = HTMLExporter(
+        template_file="offline.html.j2", extra_loaders=[jinja2.DictLoader({"offline.html.j2": _OFFLINE_PAGE})], embed_images=True
+    )
+    body, _ = exporter.from_notebook_node(nbformat.read(notebook, as_version=4))
+    page = notebook.with_suffix(".html")
+    with atomic_outputs(page) as (partial,):
+        partial.write_text(body, encoding="utf-8")
+    return page
 
 
 def run_chapter(
@@ -137,6 +177,7 @@ def run_chapter(
     kernel_env = environment(
         runtime["device"], runtime["precision"], runtime["threads"], checkpoints, runtime["checkpoint_every_s"]
     )
+    kernel_env |= terminal_env()  # the kernel draws its live bars on this terminal
     try:
         with _environment(kernel_env):
             papermill.execute_notebook(
@@ -167,6 +208,7 @@ def run_chapter(
     seconds = time.perf_counter() - started
     if rank:
         return RunResult(chapter, active, notebook_out, seconds)
+    export_page(notebook_out)
     missing = [name for name in COMPLETION_FILES[1:] if not (out / name).is_file()]
     if missing:
         raise ChapterFailed(f"{chapter}: the notebook finished without writing {', '.join(missing)} in {out}")

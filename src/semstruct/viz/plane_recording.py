@@ -27,9 +27,28 @@ def log_plane_annotations(rec: rr.RecordingStream, entity: str, n: int) -> None:
     rec.log(entity, rr.AnnotationContext(infos), static=True)
 
 
-def log_labelled_points(rec: rr.RecordingStream, entity: str, points: np.ndarray, labels: np.ndarray, *, radius: float = 0.01) -> None:
-    """A cloud whose points carry plane ids as ``class_ids`` (coloured by the annotation context)."""
-    rec.log(entity, rr.Points3D(points, class_ids=np.asarray(labels, dtype=np.uint16), radii=radius))
+def log_labelled_points(
+    rec: rr.RecordingStream, entity: str, points: np.ndarray, labels: np.ndarray, *, radius: float = 0.01, static: bool = False
+) -> None:
+    """A cloud whose points carry plane ids as ``class_ids`` (coloured by the annotation context).
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        the recording.
+    entity : str
+        the entity path.
+    points : np.ndarray
+        (N, 3) metres.
+    labels : np.ndarray
+        (N,) plane ids (0 = non-planar).
+    radius : float, optional
+        point radius (m).
+    static : bool, optional
+        log it for every time of every timeline (a result that does not change over a run;
+        without it, a cloud logged outside the ``frame`` timeline is hidden on that timeline).
+    """
+    rec.log(entity, rr.Points3D(points, class_ids=np.asarray(labels, dtype=np.uint16), radii=radius), static=static)
 
 
 def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray) -> None:
@@ -42,8 +61,41 @@ def log_face_labelled_mesh(rec: rr.RecordingStream, entity: str, vertices: np.nd
             vertex_positions=corners,
             triangle_indices=np.arange(len(corners)).reshape(-1, 3),
             vertex_colors=np.repeat(colours[face_ids], 3, axis=0),
+            class_ids=np.repeat(np.asarray(face_ids, dtype=np.uint16), 3),  # hover names the plane (annotation context)
         ),
         static=True,
+    )
+
+
+def log_labelled_mesh(
+    rec: rr.RecordingStream, entity: str, vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, *, static: bool = False
+) -> None:
+    """A mesh whose vertices carry plane ids: coloured by :func:`plane_palette`, ids as ``class_ids`` for hover.
+
+    rerun 0.41 does not colour a ``Mesh3D`` from its ``class_ids`` (a mesh with ids only is
+    drawn white on the viewer's white background), so the colours are explicit.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        the recording.
+    entity : str
+        the entity path.
+    vertices : np.ndarray
+        (V, 3) metres.
+    faces : np.ndarray
+        (F, 3) vertex indices.
+    labels : np.ndarray
+        (V,) plane ids (0 = non-planar; negative ids are drawn as 0).
+    static : bool, optional
+        log it for every time of every timeline.
+    """
+    ids = np.clip(np.asarray(labels, dtype=np.int64), 0, None)
+    colours = plane_palette(int(ids.max(initial=0)))[ids]
+    rec.log(
+        entity,
+        rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces, vertex_colors=colours, class_ids=ids.astype(np.uint16)),
+        static=static,
     )
 
 
