@@ -290,7 +290,7 @@ def _tsdf_ransac(views: RoomViews, settings: RealSceneSettings) -> tuple[np.ndar
 
 
 def _peac(views: RoomViews, settings: RealSceneSettings, progress: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from tqdm import tqdm
+    from semstruct.core.progress import tqdm
 
     from semstruct.methods.planarrecon.tracking import heuristic_track
 
