@@ -20,6 +20,7 @@ stages:
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
+      - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
       - src/semstruct/geometry
@@ -73,6 +74,7 @@ stages:
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
+      - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
       - src/semstruct/geometry
@@ -303,6 +305,7 @@ stages:
       - reports/ch7_omniplane/figures
       - reports/ch7_omniplane/tables
       - reports/ch7_omniplane/scannet
+      - reports/ch7_omniplane/models
       - reports/ch7_omniplane/claims.json
       - reports/ch7_omniplane/run.json
     metrics:

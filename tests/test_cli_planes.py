@@ -37,7 +37,7 @@ def test_planes_writes_mesh_table_metrics_and_recording(tmp_path, capsys):
     [
         (["--frames", "0:500"], "--frames '0:500': out of range, the scene has 150 frames"),
         (["--method", "uniplane"], r"reports/ch2_uniplane/models/uniplane\.pt; make it with `dvc repro ch2_uniplane`"),
-        (["--method", "ominiplane"], r"reports/ch7_omniplane/models/ominiplane\.pt, and no stage saves it yet"),
+        (["--method", "ominiplane"], r"reports/ch7_omniplane/models/ominiplane\.pt; make it with `dvc repro ch7_omniplane`"),
         (["--method", "peac", "--track"], "--track peac: only planarnerf-ss tracks camera poses"),
     ],
 )

@@ -244,7 +244,8 @@ DEFAULT_PLANES_OUT = "planes_out"
 
 def _cmd_planes(args: argparse.Namespace) -> int:
     from semstruct.chapters.real_scenes import (
-        LEARNED_WEIGHTS, RealSceneSettings, depth_agreement, learned_weights, load_scene, parse_frames, run_method,
+        LEARNED_WEIGHTS, NO_ANNOTATION_NOTE, RealSceneSettings, annotation_metrics, depth_agreement, find_planarrecon_annotation,
+        learned_weights, load_scene, parse_frames, run_method,
     )
     from semstruct.chapters.real_scene_outputs import trajectory_errors, write_plane_outputs
     from semstruct.data.formats.rgbd_scene import detect_format, read_rgbd_scene
@@ -254,23 +255,41 @@ def _cmd_planes(args: argparse.Namespace) -> int:
     if args.track and args.method != "planarnerf-ss":
         raise UsageError("--track", args.method, "only planarnerf-ss tracks camera poses")
     if args.method in LEARNED_WEIGHTS:
-        learned_weights(args.method, args.root)
+        weights = learned_weights(args.method, args.root)
+        if args.method == "ominiplane":
+            from semstruct.methods.ominiplane.artifacts import load_query_net
+
+            load_query_net(weights)  # an unreadable model file fails before the work starts
     layout = detect_format(folder) if args.format == "auto" else args.format
     scene_check = read_rgbd_scene(folder, layout)
     parse_frames(args.frames, len(scene_check.frame_ids))
     if getattr(scene_check, "poses", None) is None:
         raise UsageError("SCENE", args.scene, "has no camera poses (TUM without groundtruth.txt); the methods need them")
+    gt_dir = find_planarrecon_annotation(folder)
+    if gt_dir is not None:
+        from semstruct.data.formats.planarrecon_gt import read_planarrecon_annotation
+
+        read_planarrecon_annotation(gt_dir)  # a malformed annotation fails before the work starts
     settings = RealSceneSettings(width=args.width)
     scene = load_scene(folder, layout, args.frames, settings=settings)
     print(f"{folder}: {layout}, {len(scene.frame_ids)} frames at {scene.views.frames[0].depth.shape[1]}x{scene.views.frames[0].depth.shape[0]}; {args.method}", file=sys.stderr)
     mesh = run_method(args.method, scene, settings, track=args.track, progress=True, root=args.root)
     metrics = depth_agreement(mesh, scene, settings) | trajectory_errors(mesh, scene)
+    if gt_dir is not None:
+        metrics |= annotation_metrics(mesh, gt_dir)
     write_plane_outputs(out, scene, mesh, metrics)
     print(
         f"{args.method}: {int(metrics['planes'])} planes, depth F-score {metrics['fscore']:.3f} at {settings.threshold * 100:g} cm, "
         f"planar share {metrics['planar_share']:.2f}, {metrics['seconds_per_frame']:.2f} s/frame"
         + (f", ATE {metrics['ate_rmse_m']:.3f} m ({metrics['ate_rmse_aligned_m']:.3f} m aligned)" if "ate_rmse_m" in metrics else "")
     )
+    if gt_dir is not None:
+        print(
+            f"against PlanarRecon's ground truth in {gt_dir} ({int(metrics['gt_planes'])} planes, {int(metrics['gt_vertices'])} vertices, "
+            f"each taking its nearest predicted vertex's label): VOI {metrics['voi']:.3f}, RI {metrics['ri']:.3f}, SC {metrics['sc']:.3f}"
+        )
+    else:
+        print(NO_ANNOTATION_NOTE)
     if mesh.note:
         print(mesh.note)
     print(f"-> {out}/planes.ply, planes.json, metrics.json, planes.rrd")

@@ -28,8 +28,15 @@ The ``semstruct planes`` tool and the chapters' real-scene sections share this c
 ``uniplane`` and ``planarrecon`` run Chapter 2's saved networks (trained on synthetic
 procedural rooms; the mesh's ``note`` says so) on fragments of 9 consecutive frames at
 Chapter 2's image size and voxel grid, and their planes are shown on the fused TSDF mesh
-like PEAC's. ``ominiplane`` is not wired: §7.1 saves no network. :func:`learned_weights`
-names a missing weights file and how to make it.
+like PEAC's. ``ominiplane`` runs the query network §7.1 saved (also trained on synthetic
+rooms only) on the cloud of the chosen frames built as the chapter builds its clouds
+(:func:`ominiplane_cloud`), and its planes are shown on the fused TSDF mesh.
+:func:`learned_weights` names a missing weights file and how to make it.
+
+Where a scene folder comes with PlanarRecon's ground truth (``annotation/planes.npy`` and
+``plane_points.npy``, :func:`find_planarrecon_annotation`), :func:`annotation_metrics` scores
+a mesh's plane labels by PlanarRecon's protocol (VOI, RI, SC; each GT vertex takes the label
+of its nearest predicted vertex).
 """
 
 from __future__ import annotations
@@ -56,12 +63,19 @@ from semstruct.types.room_views import RoomViews
 __all__ = [
     "METHODS", "GEOMETRIC_METHODS", "LEARNED_WEIGHTS", "RealSceneSettings", "RealScene", "PlaneMesh",
     "parse_frames", "load_scene", "learned_weights", "run_method", "depth_agreement", "plane_table", "fused_depth_points",
-    "run_real_scene", "NO_ANNOTATION_NOTE",
+    "run_real_scene", "NO_ANNOTATION_NOTE", "ANNOTATION_NOTE", "segmentation_note", "find_planarrecon_annotation",
+    "annotation_metrics", "ominiplane_cloud",
 ]
 
 NO_ANNOTATION_NOTE = (
     "Real scenes carry no plane annotation, so only the agreement with the input depth is reported "
     "(no VOI/RI/SC: those need GT plane labels)."
+)
+
+ANNOTATION_NOTE = (
+    "VOI/RI/SC are reported for the scenes with PlanarRecon ground truth ({with_gt}), by PlanarRecon's protocol: "
+    "each GT plane vertex takes the label of its nearest predicted mesh vertex, label 0 an ordinary cluster; "
+    "scenes without it ({without}) get none."
 )
 
 
@@ -398,17 +412,81 @@ def _learned(method: str, views: RoomViews, settings: RealSceneSettings, root: s
     return verts, faces, _compact(labels)
 
 
+OMINIPLANE_NOTE = (
+    "ominiplane: the query network was trained by §7.1 on synthetic procedural rooms ({path}: {trained_on}); "
+    "on a real capture it runs out of its training domain, and its semantic input s_v is the 'no label' class 0 "
+    "(the chapter's oracle material labels do not exist for a real scene)"
+)
+
+
+def ominiplane_cloud(views: RoomViews, pixel_stride: int, max_points: int, rng: np.random.Generator):
+    """Eq. (7.2) on real frames: the chapter's per-frame vertex features (Eq. 7.1), aggregated and thinned to ``max_points``.
+
+    Each frame goes through :func:`~semstruct.data.synth.geometric_prior.observe` with its
+    measured depth in place of the prior's (normals estimated from that depth, every
+    ``pixel_stride``-th pixel), as §7.1 builds its clouds; a real scene has no semantic
+    labels, so every point gets class 0, and no plane ids (zeros).
+
+    Returns
+    -------
+    PointCloud
+        at most ``max_points`` points in the world frame.
+    """
+    from semstruct.data.synth.geometric_prior import observe
+    from semstruct.types.point_cloud import aggregate
+
+    clouds = []
+    for i, (frame, pose) in enumerate(zip(views.frames, views.poses)):
+        depth = frame.depth.astype(np.float64)
+        blank = np.zeros(depth.shape, np.int64)
+        clouds.append(observe(depth, views.K, pose, blank, blank, frame_index=i, stride=pixel_stride))
+    cloud = aggregate(clouds, max_points, rng)
+    if len(cloud) == 0:
+        raise ValueError("the chosen frames give no point with a usable normal")
+    return cloud
+
+
+def _ominiplane(views: RoomViews, settings: RealSceneSettings, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """§7.1's saved query network and detection-guided RANSAC on the frames' cloud, its planes on the fused TSDF mesh.
+
+    A mesh vertex takes the plane of its nearest cloud point when that point lies within
+    3 voxels and the vertex within ``max(ε, voxel)`` of that point's plane (ε: the saved
+    RANSAC threshold of Eq. (7.5)).
+    """
+    from semstruct.methods.ominiplane.artifacts import load_query_net
+    from semstruct.methods.ominiplane.model import ominiplane_predict
+
+    if not path.is_file():
+        raise FileNotFoundError(f"ominiplane needs the network trained on synthetic rooms at {path}; make it with `dvc repro ch7_omniplane`")
+    saved = load_query_net(path)
+    rng = np.random.default_rng(settings.seed)
+    cloud = ominiplane_cloud(views, saved.pixel_stride, saved.max_points, rng)
+    planes, point_labels = ominiplane_predict(saved.net, cloud, saved.n_semantic, rng, saved.ransac, use_normals=saved.use_normals)
+    verts, faces, _ = _tsdf_mesh(views, settings.voxel_size)
+    labels = np.zeros(len(verts), np.int64)
+    if len(planes) and len(verts):
+        dist, nearest = cKDTree(cloud.points).query(verts)
+        near = point_labels[nearest]
+        plane = planes[np.maximum(near, 1) - 1]
+        off = np.abs(np.sum(verts * plane[:, :3], axis=1) - plane[:, 3])
+        ok = (near > 0) & (dist <= 3 * settings.voxel_size) & (off <= max(saved.ransac.threshold, settings.voxel_size))
+        labels = np.where(ok, near, 0)
+    note = OMINIPLANE_NOTE.format(path=path, trained_on=saved.trained_on)
+    return verts, faces, _compact(labels), note
+
+
 def run_method(
     method: str, scene: RealScene, settings: RealSceneSettings | None = None, *, track: bool = False, progress: bool = False,
-    root: str | Path = ".",
+    root: str | Path = ".", weights: str | Path | None = None,
 ) -> PlaneMesh:
     """Planes of a real scene by one method, as a plane-labelled mesh.
 
     Parameters
     ----------
     method : str
-        one of :data:`GEOMETRIC_METHODS` (see the module docstring), or ``uniplane`` /
-        ``planarrecon`` with Chapter 2's saved networks (:func:`_learned`).
+        one of :data:`GEOMETRIC_METHODS` (see the module docstring), ``uniplane`` /
+        ``planarrecon`` with Chapter 2's saved networks (:func:`_learned`), or ``ominiplane``
+        with §7.1's saved query network (:func:`_ominiplane`).
     scene : RealScene
         frames of :func:`load_scene`.
     settings : RealSceneSettings, optional
@@ -417,7 +495,10 @@ def run_method(
     progress : bool
         a progress bar over frames (PlanarNeRF-SS, PEAC; TSDF fusion takes well under a second per frame).
     root : str or Path
-        repository root holding ``reports/ch2_uniplane`` (learned methods).
+        repository root holding ``reports/ch2_uniplane`` and ``reports/ch7_omniplane`` (learned methods).
+    weights : str or Path, optional
+        ``ominiplane`` only: the model file to run instead of the one under ``root``
+        (the notebook's own output folder).
 
     Returns
     -------
@@ -428,11 +509,12 @@ def run_method(
         raise ValueError(f"--method {method!r}: allowed {', '.join(METHODS)}")
     if track and method != "planarnerf-ss":
         raise ValueError(f"--track: only planarnerf-ss tracks camera poses, not {method}")
-    if method == "ominiplane":
-        raise ValueError(f"--method {method}: running §7.1's network on real scenes is not wired yet; use one of {', '.join(GEOMETRIC_METHODS)}, uniplane, planarrecon")
     start = time.perf_counter()
     poses, note = None, ""
-    if method in LEARNED_WEIGHTS:
+    if method == "ominiplane":
+        path = Path(weights) if weights is not None else learned_weights(method, root)
+        verts, faces, labels, note = _ominiplane(scene.views, settings, path)
+    elif method in LEARNED_WEIGHTS:
         verts, faces, labels = _learned(method, scene.views, settings, root)
         note = SYNTHETIC_NOTE.format(method=method, path=learned_weights(method, root))
     elif method == "planarnerf-ss":
@@ -485,6 +567,76 @@ def depth_agreement(mesh: PlaneMesh, scene: RealScene, settings: RealSceneSettin
     return out
 
 
+def find_planarrecon_annotation(folder: str | Path) -> Path | None:
+    """The folder of PlanarRecon's ground truth for a scene folder, or None when it has none.
+
+    Looked for, in this order: ``folder`` itself (``folder/annotation/planes.npy``), a
+    ``planes_9/<name>`` beside it (what :func:`~semstruct.data.synth.plane_fragments.write_fragment_scene`
+    writes) and one level up (PlanarRecon's ``scannet/{scans,planes_9}/<name>``).
+
+    Returns
+    -------
+    Path or None
+        the folder holding ``annotation/``.
+    """
+    folder = Path(folder)
+    for candidate in (folder, folder.parent / "planes_9" / folder.name, folder.parent.parent / "planes_9" / folder.name):
+        if (candidate / "annotation" / "planes.npy").is_file():
+            return candidate
+    return None
+
+
+def annotation_metrics(mesh: PlaneMesh, gt_dir: str | Path) -> dict[str, float]:
+    """VOI, RI and SC of a mesh's plane labels against PlanarRecon's ground truth (§2.4.4, PlanarRecon's protocol).
+
+    The GT vertices are the annotation's plane points (plane ``k`` of ``planes.npy`` has
+    label ``k + 1``); each takes the label of its nearest vertex of ``mesh`` (no distance
+    cut-off, :func:`~semstruct.metrics.segmentation.transfer_labels`), and
+    :func:`~semstruct.metrics.segmentation.plane_segmentation_metrics` compares the two
+    labelings (label 0 an ordinary cluster). Every GT vertex of the scene counts, also those
+    the chosen frames did not see.
+
+    Parameters
+    ----------
+    mesh : PlaneMesh
+        in the world frame of the scene's poses (that of the annotation).
+    gt_dir : str or Path
+        folder holding ``annotation/`` (:func:`find_planarrecon_annotation`).
+
+    Returns
+    -------
+    dict[str, float]
+        ``voi``, ``ri``, ``sc``, ``gt_planes`` and ``gt_vertices``.
+
+    Raises
+    ------
+    PlanarReconFormatError
+        naming the file when the annotation is missing or malformed.
+    ValueError
+        when the annotation holds no plane point.
+    """
+    from semstruct.data.formats.planarrecon_gt import read_planarrecon_annotation
+    from semstruct.metrics.segmentation import plane_segmentation_metrics, transfer_labels
+
+    annotation = read_planarrecon_annotation(gt_dir)
+    gt_points = np.concatenate([np.zeros((0, 3)), *annotation.points])
+    if len(gt_points) == 0:
+        raise ValueError(f"{Path(gt_dir) / 'annotation'}: the annotation holds no plane point")
+    gt_labels = np.repeat(np.arange(1, len(annotation.points) + 1), [len(p) for p in annotation.points])
+    pred = transfer_labels(gt_points, mesh.vertices, mesh.labels.astype(np.int64))
+    seg = plane_segmentation_metrics(gt_labels, pred)
+    return {**seg, "gt_planes": float(len(annotation.points)), "gt_vertices": float(len(gt_points))}
+
+
+def segmentation_note(rows: list[dict]) -> str:
+    """What a real-scene table says about VOI/RI/SC: for which scenes they are reported and how, or that none are."""
+    with_gt = sorted({r["scene"] for r in rows if "voi" in r})
+    without = sorted({r["scene"] for r in rows} - set(with_gt))
+    if not with_gt:
+        return NO_ANNOTATION_NOTE
+    return ANNOTATION_NOTE.format(with_gt=", ".join(with_gt), without=", ".join(without) or "none")
+
+
 def plane_table(mesh: PlaneMesh) -> list[dict]:
     """Per plane: ``id``, unit normal ``n``, offset ``d`` (``n · x = d``, least squares on its vertices), ``area`` (m², faces whose three vertices carry the label) and ``vertices``."""
     planes = planes_from_labels(mesh.vertices, mesh.labels) if len(mesh.vertices) else np.zeros((0, 4))
@@ -510,7 +662,7 @@ def plane_table(mesh: PlaneMesh) -> list[dict]:
 
 def run_real_scene(
     folder: str | Path, methods: list[str], *, frames: str | None = None, settings: RealSceneSettings | None = None,
-    track: bool = False, progress: bool = False,
+    track: bool = False, progress: bool = False, weights: dict[str, str | Path] | None = None,
 ) -> tuple[RealScene, list[PlaneMesh], list[dict]]:
     """Every method of ``methods`` on one real scene: the chapters' real-scene sections.
 
@@ -519,7 +671,7 @@ def run_real_scene(
     folder : str or Path
         the scene folder (any layout).
     methods : list[str]
-        names of :data:`GEOMETRIC_METHODS`.
+        names of :data:`METHODS` (learned ones need their weights, see :func:`run_method`).
     frames : str, optional
         ``START:STOP:STEP`` slice of the scene's frames.
     settings : RealSceneSettings, optional
@@ -527,18 +679,25 @@ def run_real_scene(
         track the camera in the ``planarnerf-ss`` run.
     progress : bool
         progress bars.
+    weights : dict[str, str or Path], optional
+        model file per learned method (``{"ominiplane": …}``), instead of the ones under the
+        repository root.
 
     Returns
     -------
     tuple[RealScene, list[PlaneMesh], list[dict]]
         the scene, one mesh per method, and one table row per method (``scene``,
-        ``method`` and the :func:`depth_agreement` numbers).
+        ``method``, the :func:`depth_agreement` numbers and, where the scene has
+        PlanarRecon ground truth, the :func:`annotation_metrics`).
     """
     settings = settings or RealSceneSettings()
+    weights = dict(weights or {})
     scene = load_scene(folder, frames=frames, settings=settings)
+    gt_dir = find_planarrecon_annotation(folder)
     meshes, rows = [], []
     for method in methods:
-        mesh = run_method(method, scene, settings, track=track and method == "planarnerf-ss", progress=progress)
+        mesh = run_method(method, scene, settings, track=track and method == "planarnerf-ss", progress=progress, weights=weights.get(method))
         meshes.append(mesh)
-        rows.append({"scene": Path(folder).name, "method": method, **depth_agreement(mesh, scene, settings)})
+        seg = {} if gt_dir is None else annotation_metrics(mesh, gt_dir)
+        rows.append({"scene": Path(folder).name, "method": method, **depth_agreement(mesh, scene, settings), **seg})
     return scene, meshes, rows

@@ -2,6 +2,7 @@
 
 Modules:
 
+* :mod:`~semstruct.methods.ominiplane.artifacts` — The §7.1 query network as a model file: saved by the Chapter 7 notebook, read by ``semstruct planes``.
 * :mod:`~semstruct.methods.ominiplane.evaluation` — Scoring a plane reconstruction of one observed cloud with the shared plane metrics.
 * :mod:`~semstruct.methods.ominiplane.model` — OminiPlane (§7.1): detection queries over a point cloud, then detection-guided RANSAC.
 
@@ -18,7 +19,9 @@ __getattr__, __dir__, __all__ = lazy_api(
         "RansacSettings": "model",
         "TrainSettings": "model",
         "evaluate_items": "evaluation",
+        "load_query_net": "artifacts",
         "ominiplane_predict": "model",
+        "save_query_net": "artifacts",
         "train_query_net": "model",
     },
 )
