@@ -58,3 +58,14 @@ def test_recording_has_meshes_clouds_polygons_and_cameras(out):
     assert "/ominiplane/room0/monocular_video/camera/image" in paths
     assert any(p.startswith("/ominiplane/room0/sparse_view_2/camera_") for p in paths)
     assert "/training/loss" in paths
+
+
+def test_main_network_is_saved_and_loads_weights_only(out):
+    from semstruct.methods.ominiplane.artifacts import load_query_net
+
+    saved = load_query_net(out / "models" / "ominiplane.pt")
+    record = json.loads((out / "run.json").read_text())
+    run = record["params"]
+    assert "synthetic procedural rooms" in saved.trained_on and f"profile {record['profile']}" in saved.trained_on
+    assert (saved.pixel_stride, saved.max_points, saved.ransac.threshold) == (run["pixel_stride"], run["max_points"], run["ransac_threshold"])
+    assert saved.net.queries.shape == (run["n_queries"], run["query_width"])
