@@ -45,6 +45,12 @@ def _load_uniplane_net(path):
     return load_uniplane_net(path)
 
 
+def _load_query_net(path):
+    from semstruct.methods.ominiplane.artifacts import load_query_net
+
+    return load_query_net(path)
+
+
 LOADERS = {
     "cut model": _load_cut_models,
     "diffusion model": _load_diffusion_model,
@@ -52,6 +58,7 @@ LOADERS = {
     "SAM vit_b": _load_sam,
     "MnasNet": _load_mnasnet,
     "Chapter 2 network": _load_uniplane_net,
+    "OminiPlane query network": _load_query_net,
 }
 
 
