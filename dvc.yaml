@@ -20,6 +20,7 @@ stages:
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
+      - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
       - src/semstruct/geometry
@@ -74,6 +75,7 @@ stages:
       - src/semstruct/methods/planarnerf
       - src/semstruct/methods/planarrecon
       - src/semstruct/methods/uniplane
+      - src/semstruct/methods/ominiplane
       - src/semstruct/core
       - src/semstruct/types
       - src/semstruct/geometry
@@ -309,6 +311,7 @@ stages:
       - reports/ch7_omniplane/figures
       - reports/ch7_omniplane/tables
       - reports/ch7_omniplane/scannet
+      - reports/ch7_omniplane/models
       - reports/ch7_omniplane/claims.json
       - reports/ch7_omniplane/run.json
     metrics:
