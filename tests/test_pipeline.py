@@ -111,12 +111,13 @@ def _stale_stages(repo: Path) -> set[str]:
 
 
 #: A file edited in the reproduced copy → the stages `dvc status` must then list. Chapter 5 runs
-#: OrientDream's text-to-3D and Chapter 3 Chapter 2's networks, so they follow those packages.
+#: OrientDream's text-to-3D; the plane chapters (2, 3, §7.1) share the plane methods through their
+#: real-scene sections (semstruct.chapters.real_scenes), so they follow each other's packages.
 EDITS = {
-    "src/semstruct/methods/planarnerf/plots.py": {"ch3_planarnerf"},
+    "src/semstruct/methods/planarnerf/plots.py": {"ch2_uniplane", "ch3_planarnerf", "ch7_omniplane"},
     "src/semstruct/methods/cuts/plots.py": {"ch6_cuts"},
     "src/semstruct/methods/orientdream/janus.py": {"ch4_orientdream", "ch5_ea3d"},
-    "src/semstruct/methods/uniplane/plots.py": {"ch2_uniplane", "ch3_planarnerf"},
+    "src/semstruct/methods/uniplane/plots.py": {"ch2_uniplane", "ch3_planarnerf", "ch7_omniplane"},
     "src/semstruct/report/readme.py": {"report"},
     "notebooks/ch7_wireframes.ipynb": {"ch7_wireframes"},
 }
