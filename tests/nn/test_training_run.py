@@ -130,6 +130,22 @@ def test_a_finished_training_is_loaded_and_a_changed_parameter_retrains(tmp_path
     assert len(steps_taken) == 13 and len(list(tmp_path.glob("diffusion-*/final.pt"))) == 2
 
 
+def test_a_loop_state_with_numpy_numbers_loads_back(tmp_path, monkeypatch):
+    """Histories often hold numpy scalars (a pandas mean, an array divided by n); the weights-only reader must take them."""
+    monkeypatch.setenv("SEMSTRUCT_CHECKPOINTS", str(tmp_path))
+    rows = [(0, np.float64(0.5), np.float32(2.0)), {"loss": np.float64(1.5), "step": np.int64(3)}]
+    for finished in (False, True):
+        run = TrainingRun("t", {"finished": finished}, code=__name__, runtime=Runtime(checkpoints=tmp_path, checkpoint_every_s=0))
+        run.track(modules={"net": torch.nn.Linear(2, 2)})
+        if finished:
+            run.finish(0, rows)
+        else:
+            run.checkpoint(0, rows)
+        status, step, extra = run.restore()
+        assert (status, step) == ("finished" if finished else "resumed", 0)
+        assert extra == [(0, 0.5, 2.0), {"loss": 1.5, "step": 3}] and type(extra[0][1]) is float
+
+
 def test_a_checkpoint_of_another_kind_is_refused_naming_the_file(tmp_path, monkeypatch):
     monkeypatch.setenv("SEMSTRUCT_CHECKPOINTS", str(tmp_path))
     net = torch.nn.Linear(2, 2)

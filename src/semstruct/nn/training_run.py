@@ -83,6 +83,17 @@ def _feed(digest: "hashlib._Hash", item: Any) -> None:
         raise TypeError(f"cannot fingerprint a {type(item).__name__}; pass tensors, arrays, dataclasses, containers or scalars")
 
 
+def _plain(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers, so that ``torch.load(weights_only=True)`` reads it back."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {key: _plain(v) for key, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(v) for v in value)
+    return value
+
+
 def fingerprint(*items: Any) -> str:
     """SHA-256 of nested configuration and data: tensors and arrays by dtype, shape and bytes.
 
@@ -341,7 +352,7 @@ class TrainingRun:
             "step": step,
             "finished": finished,
             "modules": {name: module.state_dict() for name, module in t.modules.items()},
-            "extra": extra,
+            "extra": _plain(extra),
             # also in a finished training's file: loading it leaves every random state where
             # the training would have, so what runs after it does not depend on the reuse
             "torch_rng": torch.get_rng_state(),
