@@ -21,7 +21,8 @@ def test_plan_times_each_probed_training_per_process_count(repo):
     lines = [line for line in result.stdout.splitlines() if "steps ×" in line]
     assert [line.split()[0] for line in lines] == ["ch2_uniplane", "ch4_orientdream", "ch4_orientdream", "ch6_cuts"]
     for line in lines:
-        one, two = (float(x) * (60 if unit == "h" else 1) for x, unit in re.findall(r"proc (\d+\.\d) (min|h)", line))
+        scale = {"s": 1, "min": 60, "h": 3600}
+        one, two = (float(x) * scale[unit] for x, unit in re.findall(r"proc (\d+\.\d) (s|min|h)", line))
         assert one > 0 and abs(two - one / 2) <= 0.1 + 0.05 * one, line  # ideal DDP scaling of the same step time
     assert "not probed: ch3_planarnerf, ch5_ea3d, ch7_omniplane, ch7_wireframes" in result.stdout
 
