@@ -371,7 +371,9 @@ class TrainingRun:
     def _write(self, filename: str, state: dict[str, Any]) -> None:
         with atomic_outputs(self.folder / filename) as (partial,):
             torch.save(state, partial)
-        (self.folder / "config.json").write_text(json.dumps({"name": self.name, "key": self.key}) + "\n")
+        label = self.folder / "config.json"  # for a reader of the store; never read back
+        if not label.exists():
+            label.write_text(json.dumps({"name": self.name, "key": self.key}) + "\n")
 
     def restore(self) -> tuple[str, int, Any]:
         """Load a finished training, or resume from the last checkpoint.

@@ -517,28 +517,23 @@ def train_diffusion(
     status, done, rows = run.restore()
     rows = [tuple(r) for r in rows] if rows is not None else []
     if status != "finished":
-        _fit(run, unet, text_encoder, orientation, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress)
+        objective = _DenoisingLoss(unet, text_encoder, orientation, settings.noise_schedule(), settings.train_text_encoder)
+        _fit(run, objective, modules, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress)
     for m in (unet, text_encoder, orientation):
         if m is not None:
             m.eval()
     return pd.DataFrame(rows, columns=["step", "loss", "seconds"])
 
 
-def _fit(run, unet, text_encoder, orientation, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress) -> None:
-    """Steps ``done + 1 … steps − 1`` of :func:`train_diffusion`, appending ``(step, loss, seconds)`` to ``rows``."""
-    n = x_all.shape[0]
-    schedule = settings.noise_schedule()
-    modules: list[nn.Module] = [unet] + ([orientation] if orientation is not None else [])
-    if settings.train_text_encoder:
-        modules.append(text_encoder)
-    loss_module = run.distributed(
-        _DenoisingLoss(unet, text_encoder, orientation, schedule, settings.train_text_encoder), find_unused_parameters=True
-    )
+def _fit(run, objective: _DenoisingLoss, modules, opt, params, gen, x_all, ids_all, poses, camera, settings, done, rows, progress) -> None:
+    """Steps ``done + 1 … steps − 1`` of :func:`train_diffusion` (``modules``: the trained ones), appending ``(step, loss, seconds)`` to ``rows``."""
+    n, schedule = x_all.shape[0], objective.schedule
+    loss_module = run.distributed(objective, find_unused_parameters=True)
     device = run.device
-    empty = text_encoder.tokenizer.encode([""])
+    empty = objective.text_encoder.tokenizer.encode([""])
     for m in modules:
         m.train()
-    text_encoder.train(settings.train_text_encoder)
+    objective.text_encoder.train(settings.train_text_encoder)
 
     start = time.perf_counter() - (rows[-1][2] if rows else 0.0)
     mine, weight = run.shard(settings.batch_size), run.weight(settings.batch_size)
