@@ -159,7 +159,12 @@ def _without_timing(value):
 
 @pytest.mark.slow
 def test_a_dvc_repro_killed_during_a_chapter_resumes_its_training(smoke_repo, tmp_path):
-    """SIGKILL to the whole `dvc repro` while §7.1 trains; the rerun resumes that training and ends as an uninterrupted run."""
+    """SIGKILL to the whole `dvc repro` while §7.1 trains; the rerun loses nothing and ends as an uninterrupted run.
+
+    The kill lands at the first checkpoint file. A small training may still finish before the
+    signal arrives, so each training found then must be resumed (it had ``last.pt``) or
+    loaded unchanged (it had ``final.pt``) by the rerun, never trained again.
+    """
     repo = copy_repo(REPO_ROOT, tmp_path / "repo")
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["profile"] = "smoke"
@@ -169,16 +174,22 @@ def test_a_dvc_repro_killed_during_a_chapter_resumes_its_training(smoke_repo, tm
     dvc = subprocess.Popen([str(BIN / "dvc"), "repro", "ch7_omniplane"], cwd=repo, env=tool_env(), start_new_session=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
-    while not list(chapter.glob("checkpoints/*/last.pt")) and dvc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
+    while not list(chapter.glob("checkpoints/*/*.pt")) and dvc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
     os.killpg(dvc.pid, signal.SIGKILL)
     dvc.wait()
     time.sleep(3)  # the orphaned kernel notices its parent is gone and exits
-    (killed,) = chapter.glob("checkpoints/*/last.pt")
-    assert not (chapter / "run.json").exists() and not (chapter / "metrics.json").exists()
+    found = {folder: not (folder / "final.pt").exists() for folder in chapter.glob("checkpoints/*") if list(folder.glob("*.pt"))}
+    finished_at = {folder: (folder / "final.pt").stat().st_mtime_ns for folder, running in found.items() if not running}
+    assert found and not (chapter / "run.json").exists() and not (chapter / "metrics.json").exists()
     rerun = run_tool("dvc", "repro", "ch7_omniplane", cwd=repo)
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
-    assert not killed.exists() and (killed.parent / "final.pt").is_file()  # the same training, resumed and finished
+    for folder, running in found.items():
+        assert (folder / "final.pt").is_file()  # the same training (same key), finished
+        if running:
+            assert not (folder / "last.pt").exists()
+        else:
+            assert (folder / "final.pt").stat().st_mtime_ns == finished_at[folder], f"{folder.name} was trained again"
     resumed = json.loads((chapter / "metrics.json").read_text())
     uninterrupted = json.loads((smoke_repo / "reports" / "ch7_omniplane" / "metrics.json").read_text())
     assert _without_timing(resumed) == _without_timing(uninterrupted)
