@@ -1,4 +1,5 @@
 import json
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -37,8 +38,8 @@ def test_verdict_and_reproduced_cannot_disagree():
 
 
 def test_claim_constructors_derive_verdict_and_measured():
-    up = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], "higher")
-    down = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], "lower")
+    up = paired([1.8, 2.0, 2.2], [0.0, 0.0, 0.0], "higher")
+    down = paired([1.8, 2.0, 2.2], [0.0, 0.0, 0.0], "lower")
     one = paired([1.0], [0.0], "higher")
     c = Claim.from_comparison("a", "r", "c", 1, up, "note")
     assert (c.verdict, c.reproduced, c.measured) == ("reproduced", True, up.text())
@@ -107,3 +108,21 @@ def test_readme_marks_failed_and_missing_chapters(tmp_path):
     out.mkdir(parents=True)
     (out / "FAILED.txt").write_text("ch7_wireframes: cell 3 failed: ValueError: boom\n")
     assert "**Last run failed**: ch7_wireframes: cell 3 failed: ValueError: boom" in render_readme(tmp_path)
+
+
+def test_sizing_says_whether_the_paper_effect_was_detectable():
+    from semstruct.report.readme import claims_table
+
+    small = paired([0.1, -0.1, 0.2, 0.0], 0.0, "higher")
+    c = Claim.from_comparison("s", "Table 9.9", "x beats y", "0.05", small, "note", paper_effect=0.05)
+    size = c.sizing[""]
+    assert size["decidable"] is False and size["detectable"] == pytest.approx(small.margin, abs=1e-4)
+    assert size["units_needed"] == small.units_for(0.05) and size["units"] == 4
+    assert "about" in claims_table([c]) and "would decide it" in claims_table([c])
+    parts = {"set A": small, "set B": paired([0.3, 0.31, 0.29], 0.0, "higher")}
+    c2 = Claim.from_comparison("p", "r", "c", "p", parts, "n", paper_effect={"set A": 0.5, "set B": 0.3})
+    assert c2.sizing["set A"]["decidable"] is True and c2.verdict == "inconclusive"
+    with pytest.raises(ValueError, match="paper_effect names parts that are not compared: set C"):
+        Claim.from_comparison("p", "r", "c", "p", parts, "n", paper_effect={"set C": 0.1})
+    # the ledger round-trips the sizing
+    assert Claim(**json.loads(json.dumps(asdict(c2)))).sizing == c2.sizing

@@ -4,27 +4,53 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from semstruct.stats import Comparison, bootstrap, combine, decided, paired, rate, two_rates, verdict
+from semstruct.stats import Comparison, best_of, bootstrap, combine, decided, non_inferior, paired, rate, two_rates, verdict
 
 
-def test_paired_matches_scipy_standard_error():
+def test_paired_is_scipys_paired_t_interval():
     rng = np.random.default_rng(0)
     a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 1.0, 12)
-    c = paired(a, b, "higher")
+    c = paired(a, b, "higher", z=sps.norm.ppf(0.975))
     d = a - b
+    interval = sps.ttest_rel(a, b).confidence_interval(0.95)
     assert c.effect == pytest.approx(d.mean())
-    assert c.margin == pytest.approx(1.96 * sps.sem(d))  # scipy's sem is ddof=1
-    assert (c.low, c.high) == pytest.approx((d.mean() - c.margin, d.mean() + c.margin))
+    assert (c.low, c.high) == pytest.approx((interval.low, interval.high))
+    assert c.margin == pytest.approx(sps.t.ppf(0.975, 11) * sps.sem(d))  # scipy's sem is ddof=1
     assert c.n == 12 and c.method == "paired" and c.detectable_effect == c.margin
-    assert paired(a, b, "higher", z=1.0).margin == pytest.approx(sps.sem(d))
+    # z = 1 is the coverage of one normal standard error, about 68 %
+    assert paired(a, b, "higher", z=1.0).margin == pytest.approx(sps.t.ppf(sps.norm.cdf(1.0), 11) * sps.sem(d))
+
+
+def test_paired_small_samples_are_wider_than_normal_and_large_ones_agree():
+    # three differences 0.5, 1.0, 1.5: the normal interval would call this decided, the t interval does not
+    c = paired([0.5, 1.0, 1.5], 0.0, "higher")
+    assert 1.96 * 0.5 / math.sqrt(3) < 1.0 < c.margin
+    assert c.margin == pytest.approx(4.303 * 0.5 / math.sqrt(3), rel=1e-3) and c.verdict == "inconclusive"
+    rng = np.random.default_rng(1)
+    big = rng.normal(0.1, 1.0, 5000)
+    assert paired(big, 0.0, "higher").margin == pytest.approx(1.96 * sps.sem(big), rel=1e-3)
+
+
+def test_paired_over_items_is_narrower_than_two_rates():
+    # two classifiers on the same 400 clips, right on mostly the same clips: the pairing is the information
+    rng = np.random.default_rng(2)
+    easy = rng.random(400) < 0.7
+    a = easy | (rng.random(400) < 0.2)
+    b = easy.copy()
+    pairing = paired(a.astype(float), b.astype(float), "higher")
+    unpaired = two_rates(a.sum(), 400, b.sum(), 400, "higher")
+    assert pairing.margin < unpaired.margin / 1.5
+    assert pairing.effect == pytest.approx(a.mean() - b.mean())
 
 
 def test_paired_hand_computed():
     # differences 1, 2, 3: mean 2, sample std 1, SE 1/sqrt(3)
     c = paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], +1)
-    assert c.effect == 2.0 and c.margin == pytest.approx(1.96 / math.sqrt(3))
-    assert c.verdict == "reproduced"
-    assert paired([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], -1).verdict == "contradicted"
+    assert c.effect == 2.0 and c.margin == pytest.approx(sps.t.ppf(sps.norm.cdf(1.96), 2) / math.sqrt(3))
+    assert c.margin == pytest.approx(2.4843, rel=1e-4) and c.verdict == "inconclusive"  # t(0.975, 2) = 4.303
+    # differences 1.8, 2.0, 2.2: sample std 0.2, margin 0.497
+    assert paired([1.8, 2.0, 2.2], 0.0, +1).verdict == "reproduced"
+    assert paired([1.8, 2.0, 2.2], 0.0, -1).verdict == "contradicted"
     assert paired([1.0, 2.0, 3.0], 0.0, "higher").effect == 2.0  # scalar reference
 
 
@@ -136,7 +162,7 @@ def test_combine():
     assert combine(["reproduced", "reproduced", "inconclusive"], require="majority") == "reproduced"
     assert combine(["reproduced", "contradicted", "inconclusive"], require="majority") == "inconclusive"
     assert combine(["reproduced", "contradicted"], require="majority") == "contradicted"
-    assert combine([paired([1.0, 2.0], [0.0, 0.0], 1)]) == "reproduced"
+    assert combine([paired([1.9, 2.0, 2.1], [0.0, 0.0, 0.0], 1)]) == "reproduced"
     assert decided(True) == "reproduced" and decided(np.bool_(False)) == "contradicted"
 
 
@@ -144,7 +170,7 @@ def test_text_reports_interval_and_detectable_effect():
     c = paired([0.1, -0.1, 0.2], [0.0, 0.0, 0.0], "higher")
     assert c.verdict == "inconclusive"
     assert c.text().startswith("+0.067 [") and "n=3" in c.text() and f"detectable |effect| > {c.margin:.3f}" in c.text()
-    assert "detectable" not in paired([1.0, 2.0, 3.0], 0.0, 1).text()
+    assert "detectable" not in paired([1.8, 2.0, 2.2], 0.0, 1).text()
     assert isinstance(c, Comparison) and c.as_dict()["verdict"] == "inconclusive"
 
 
@@ -178,3 +204,37 @@ def test_text_reports_interval_and_detectable_effect():
 def test_errors_name_the_argument(call, error, message):
     with pytest.raises(error, match=message):
         call()
+
+
+def test_best_of_needs_a_margin_against_every_row():
+    rows = {"ours": [0.80, 0.82, 0.84, 0.86], "close": [0.79, 0.83, 0.82, 0.87], "far": [0.5, 0.52, 0.51, 0.55]}
+    parts = best_of(rows, "ours", "higher")
+    assert set(parts) == {"vs close", "vs far"}
+    assert parts["vs far"].verdict == "reproduced" and parts["vs close"].verdict == "inconclusive"
+    # the largest mean alone is not enough
+    assert combine(list(parts.values())) == "inconclusive"
+    assert combine(list(best_of(rows, "far", "higher").values())) == "contradicted"
+    with pytest.raises(ValueError, match="best must be one of the rows"):
+        best_of(rows, "theirs", "higher")
+    with pytest.raises(ValueError, match="need at least one row besides"):
+        best_of({"ours": [1.0, 2.0]}, "ours", "higher")
+
+
+def test_non_inferior_reads_the_interval_against_the_tolerance():
+    base = np.array([0.60, 0.62, 0.58, 0.61, 0.63, 0.59])
+    same = non_inferior(paired(base - 0.005 + [0.002, -0.002, 0.001, -0.001, 0.0, 0.0], base, "higher"), 0.05)
+    assert same.verdict == "reproduced" and same.method == "paired+non-inferior"
+    worse = non_inferior(paired(base - 0.2 + [0.002, -0.002, 0.001, -0.001, 0.0, 0.0], base, "higher"), 0.05)
+    assert worse.verdict == "contradicted"
+    noisy = non_inferior(paired(base + [0.3, -0.3, 0.2, -0.2, 0.1, -0.1], base, "higher"), 0.05)
+    assert noisy.verdict == "inconclusive"
+    # "lower is better" reads the interval the other way
+    assert non_inferior(paired(base + 0.005, base, "lower"), 0.05).verdict == "reproduced"
+    with pytest.raises(ValueError, match="tolerance must be >= 0"):
+        non_inferior(paired(base, base, "higher"), -0.1)
+
+
+def test_units_for_scales_with_the_square_of_margin_over_effect():
+    c = paired([0.1, -0.1, 0.2, 0.0], 0.0, "higher")
+    assert c.units_for(c.margin) == 4 and c.units_for(c.margin / 2) == 16
+    assert paired([1.0], 0.0, "higher").units_for(0.5) is None and c.units_for(0.0) is None

@@ -56,6 +56,11 @@ class Claim:
         ``"reproduced"``, ``"contradicted"`` or ``"inconclusive"``. Left out, it is
         derived from ``reproduced`` where that is unambiguous (``True`` → reproduced,
         ``None`` → inconclusive); ``reproduced=False`` must say which of the other two.
+    sizing : dict or None
+        for a comparison whose paper effect is known (:meth:`from_comparison` with
+        ``paper_effect``): per part, the paper's effect, the smallest effect this sample
+        could detect, whether the paper's effect is larger than that (``decidable``) and the
+        units an effect of the paper's size would need (``units_needed``).
 
     Raises
     ------
@@ -71,6 +76,7 @@ class Claim:
     reproduced: bool | None
     note: str = ""
     verdict: str | None = None
+    sizing: dict | None = None
 
     def __post_init__(self) -> None:
         if self.reproduced is not None and not isinstance(self.reproduced, bool):
@@ -104,6 +110,7 @@ class Claim:
         note: str = "",
         context: Mapping[str, Any] | None = None,
         require: str = "all",
+        paper_effect: float | Mapping[str, float] | None = None,
     ) -> Claim:
         """A claim decided by :mod:`semstruct.stats`: one comparison, or several combined.
 
@@ -120,6 +127,10 @@ class Claim:
             effects in ``measured``.
         require : str, optional
             how parts combine (:func:`semstruct.stats.combine`): ``"all"`` or ``"majority"``.
+        paper_effect : float or Mapping[str, float], optional
+            the dissertation's own effect in the comparison's units (one number, or one per
+            part); it fills :attr:`sizing`, so the ledger says whether this sample could have
+            detected an effect of the paper's size.
         """
         if isinstance(comparison, Comparison):
             verdict, effects = comparison.verdict, comparison.text()
@@ -129,7 +140,8 @@ class Claim:
             verdict = combine(list(comparison.values()), require=require)
             effects = {k: v.text() if isinstance(v, Comparison) else v for k, v in comparison.items()}
         measured = effects if context is None else {"effect": effects, **context}
-        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict)
+        sizing = None if paper_effect is None else _sizing(id, comparison, paper_effect)
+        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict, sizing)
 
     @classmethod
     def from_property(cls, id: str, ref: str, claim: str, paper: Any, measured: Any, holds: bool, note: str) -> Claim:
@@ -148,6 +160,29 @@ class Claim:
         if not note:
             raise ValueError(f"claim {id}: an untested claim needs a note saying why")
         return cls(id, ref, claim, paper, measured, None, note, "inconclusive")
+
+
+def _size(comparison: Comparison, paper_effect: float) -> dict[str, Any]:
+    paper_effect = float(paper_effect)
+    if not math.isfinite(paper_effect):
+        raise ValueError(f"paper_effect must be finite, got {paper_effect!r}")
+    return {
+        "paper_effect": round(paper_effect, 4),
+        "detectable": round(comparison.margin, 4) if math.isfinite(comparison.margin) else math.inf,
+        "decidable": bool(abs(paper_effect) > comparison.margin),
+        "units": comparison.n,
+        "units_needed": comparison.units_for(paper_effect),
+    }
+
+
+def _sizing(id: str, comparison: Comparison | Mapping[str, Comparison | str], paper_effect: float | Mapping[str, float]) -> dict:
+    """:attr:`Claim.sizing`: ``{part: size}`` (``{"": size}`` for one comparison)."""
+    parts = {"": comparison} if isinstance(comparison, Comparison) else dict(comparison)
+    effects = paper_effect if isinstance(paper_effect, Mapping) else {k: paper_effect for k in parts}
+    unknown = sorted(set(effects) - set(parts))
+    if unknown:
+        raise ValueError(f"claim {id}: paper_effect names parts that are not compared: {', '.join(unknown)}")
+    return {k: _size(parts[k], e) for k, e in effects.items() if isinstance(parts[k], Comparison)}
 
 
 def _plain(value: Any) -> Any:

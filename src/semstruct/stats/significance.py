@@ -20,11 +20,18 @@ the reported effect, so for them the interval decides.
 
 The estimators:
 
-* :func:`paired` -- paired differences over units (rooms, scenes, seeds, buildings):
-  :math:`d_i = a_i - b_i`, effect :math:`\bar d`, :math:`\mathrm{SE} = s_d / \sqrt{n}` with
-  the sample standard deviation :math:`s_d` (``ddof=1``). With fewer than two units the
+* :func:`paired` -- paired differences over units (rooms, scenes, seeds, buildings, test
+  clips): :math:`d_i = a_i - b_i`, effect :math:`\bar d`, :math:`\mathrm{SE} = s_d / \sqrt{n}`
+  with the sample standard deviation :math:`s_d` (``ddof=1``), and the margin a Student-t
+  quantile with :math:`n - 1` degrees of freedom times the SE, at the coverage that ``z``
+  gives a normal interval (:math:`t_{0.975,\,n-1}` for ``z = 1.96``). The spread of 2--8
+  units is itself uncertain, and the normal quantile would claim an interval about 1.2--6.5
+  times too narrow there; at large ``n`` the two agree. With fewer than two units the
   spread cannot be measured: the margin is infinite and the verdict is always
   ``"inconclusive"`` (never a standard error of 0, which would let one unit decide).
+  Per-item 0/1 outcomes of two methods on the same items (accuracy on the same test
+  clips) are paired units too: their interval is the paired-proportion one, much narrower
+  than :func:`two_rates`, which ignores the pairing.
 * :func:`two_rates` -- the difference of two proportions measured on :math:`n_a` and
   :math:`n_b` trials. The standard error is the *unpooled* binomial one, because the
   interval is for the difference itself and the two rates are not equal under the claim
@@ -46,19 +53,29 @@ The estimators:
   of the resampled statistic. The verdict follows the interval: beyond zero on one side or
   the other, or containing it; the margin is its half-width.
 
+Claims of other shapes use the same comparisons:
+
+* :func:`best_of` -- "row X is the best of all rows": X against every other row, paired over
+  units, each with its margin; reproduced when X beats every row beyond its margin,
+  contradicted when some row beats X beyond its margin.
+* :func:`non_inferior` -- "X keeps the quality of Y", "comparable": the interval of the
+  difference must lie above ``-tolerance`` (reproduced) or wholly below it (contradicted).
+
 A claim made of several comparisons (on both validation sets, against every baseline)
-combines their verdicts with :func:`combine`.
+combines their verdicts with :func:`combine`. :meth:`Comparison.units_for` says how many
+units an effect of a given size would need to be decided at this spread.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from scipy.stats import norm
+from scipy.stats import t as student_t
 
 Verdict = Literal["reproduced", "contradicted", "inconclusive"]
 VERDICTS: tuple[str, ...] = ("reproduced", "contradicted", "inconclusive")
@@ -88,6 +105,11 @@ def _finite(name: str, value: float) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return float(value)
+
+
+def t_quantile(z: float, dof: int) -> float:
+    """The Student-t quantile with ``dof`` degrees of freedom at the coverage of a ``z``-standard-error normal interval."""
+    return float(student_t.ppf(norm.cdf(_z(z)), dof))
 
 
 def verdict(effect: float, margin: float, direction: int | str) -> Verdict:
@@ -172,6 +194,19 @@ class Comparison:
     def reproduced(self) -> bool:
         return self.verdict == "reproduced"
 
+    def units_for(self, effect: float) -> int | None:
+        r"""Units needed for an effect of size ``effect`` to clear this comparison's margin.
+
+        The margin shrinks as :math:`1/\sqrt n` at a fixed spread, so
+        :math:`n' = \lceil n\,(\mathrm{margin} / |\mathrm{effect}|)^2 \rceil` (the normal
+        approximation; at small :math:`n'` the t quantile asks for a few more). ``None`` when
+        the spread is unknown (``n < 2``) or the effect is 0.
+        """
+        effect = abs(_finite("effect", effect))
+        if not math.isfinite(self.margin) or effect == 0:
+            return None
+        return max(self.n, math.ceil(self.n * (self.margin / effect) ** 2))
+
     def text(self, digits: int = 3) -> str:
         """The ledger's ``measured`` text: effect, interval, n, and the detectable effect when inconclusive."""
         if math.isfinite(self.margin):
@@ -228,13 +263,15 @@ def paired(a, b, direction: int | str, z: float = Z_95) -> Comparison:
     direction : {+1, -1, "higher", "lower"}
         ``"higher"`` if the claim is ``a > b``, ``"lower"`` if ``a < b``.
     z : float, optional
-        Standard errors in the margin (1.96: two-sided 95 %).
+        The coverage, as the standard errors a normal interval would take (1.96: two-sided
+        95 %); the margin uses the t quantile of that coverage.
 
     Returns
     -------
     Comparison
-        effect :math:`\bar d`, margin :math:`z\, s_d / \sqrt n` (sample std, ``ddof=1``);
-        infinite with ``n < 2``, so the verdict is then ``"inconclusive"``.
+        effect :math:`\bar d`, margin :math:`t_{q,\,n-1}\, s_d / \sqrt n` (sample std,
+        ``ddof=1``) with :math:`q = \Phi(z)` (0.975 for ``z = 1.96``); infinite with
+        ``n < 2``, so the verdict is then ``"inconclusive"``.
 
     Raises
     ------
@@ -249,7 +286,7 @@ def paired(a, b, direction: int | str, z: float = Z_95) -> Comparison:
         raise ValueError(f"a and b must have one value per unit each, got lengths {a.size} and {b.size}")
     diff = a - b
     n = diff.size
-    margin = z * float(diff.std(ddof=1)) / math.sqrt(n) if n >= 2 else math.inf
+    margin = t_quantile(z, n - 1) * float(diff.std(ddof=1)) / math.sqrt(n) if n >= 2 else math.inf
     return _make(float(diff.mean()), margin, n, d, "paired")
 
 
@@ -452,3 +489,74 @@ def decided(holds: bool) -> Verdict:
     if not isinstance(holds, (bool, np.bool_)):
         raise TypeError(f"holds must be a boolean, got {type(holds).__name__}")
     return "reproduced" if holds else "contradicted"
+
+
+def best_of(rows: Mapping[str, object], best: str, direction: int | str, z: float = Z_95) -> dict[str, Comparison]:
+    """``best`` against every other row, paired over units: the parts of a "best of all rows" claim.
+
+    Parameters
+    ----------
+    rows : Mapping[str, array_like of shape (n,)]
+        Each row's value per unit (room, scene, test clip), in the same unit order.
+    best : str
+        The row the claim says is best (a key of ``rows``).
+    direction : {+1, -1, "higher", "lower"}
+        ``"higher"`` when a larger value is better.
+    z : float, optional
+        Coverage, as for :func:`paired`.
+
+    Returns
+    -------
+    dict[str, Comparison]
+        ``{f"vs {other}": paired(rows[best], rows[other], direction)}``; combine them with
+        :func:`combine` (``"all"``): the row is best when it beats every other beyond the
+        margin, and not the best when some row beats it beyond the margin. The largest mean
+        alone decides nothing.
+
+    Raises
+    ------
+    ValueError
+        ``best`` is not a row, or there is no other row.
+    """
+    if best not in rows:
+        raise ValueError(f"best must be one of the rows {sorted(rows)}, got {best!r}")
+    if len(rows) < 2:
+        raise ValueError("rows: need at least one row besides the best to compare with")
+    return {f"vs {name}": paired(rows[best], values, direction, z) for name, values in rows.items() if name != best}
+
+
+def non_inferior(comparison: Comparison, tolerance: float) -> Comparison:
+    """A "keeps the quality", "comparable" claim: the effect is no worse than ``tolerance`` against the claim's direction.
+
+    Parameters
+    ----------
+    comparison : Comparison
+        The difference (e.g. ``paired(fine_tuned, base, "higher")``), signed so that its
+        ``direction`` is the better side.
+    tolerance : float
+        How much worse still counts as keeping the quality (``>= 0``), in the effect's units;
+        the claim's note must say where it comes from.
+
+    Returns
+    -------
+    Comparison
+        The same effect and interval with ``method`` ``"<method>+non-inferior"`` and the
+        verdict: ``"reproduced"`` when the whole interval lies above ``-tolerance`` (in the
+        claim's direction), ``"contradicted"`` when it lies wholly below, else
+        ``"inconclusive"``; ``margin`` stays the interval's half-width.
+    """
+    if not isinstance(comparison, Comparison):
+        raise TypeError(f"comparison must be a Comparison, got {type(comparison).__name__}")
+    tolerance = _finite("tolerance", tolerance)
+    if tolerance < 0:
+        raise ValueError(f"tolerance must be >= 0, got {tolerance!r}")
+    d = comparison.direction
+    worst, best = sorted((d * comparison.low, d * comparison.high))
+    if worst > -tolerance:
+        verdict_: Verdict = "reproduced"
+    elif best < -tolerance:
+        verdict_ = "contradicted"
+    else:
+        verdict_ = "inconclusive"
+    return Comparison(comparison.effect, comparison.low, comparison.high, comparison.margin, comparison.n, d,
+                      verdict_, comparison.method + "+non-inferior")
