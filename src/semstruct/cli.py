@@ -79,7 +79,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     import os
 
-    from semstruct.chapters.plan import PROBED, probe_trainings
+    from semstruct.chapters.plan import NOT_PROBED, PROBED, probe_trainings
     from semstruct.config import chapter_params, load_params_file, runtime_params
     from semstruct.core.runtime import Runtime, environment
 
@@ -105,8 +105,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             for n in args.nproc:
                 total[n] += p.estimate_s(n)
     print("  total (probed trainings): " + ", ".join(f"{n} proc {_duration(s)}" for n, s in total.items()))
-    unprobed = sorted(set(CHAPTERS) - set(PROBED))
-    print(f"  not probed: {', '.join(unprobed)}")
+    print(f"  not probed: {NOT_PROBED}")
     if args.check:
         print("gpu check passed: finite, falling losses; parameters on", runtime.device)
     return 0

@@ -11,10 +11,12 @@ batch must be finite and fall, and the trained parameters must sit on the runtim
 device.
 
 Probed: Chapter 2's four networks (one generated room at the profile's image and voxel
-size; the full UniPlane's step stands for each), Chapter 4's base model and its fine-tunes
-(Eq. (4.5)), Chapter 6's
-Table 6.1 rows (R3D-18, cross-entropy; a contrastive row costs about two such
-passes per step). The other chapters' trainings are not probed yet.
+size; the full UniPlane's step stands for each), Chapter 3's online runs (mapping
+iterations at the profile's rays and samples), Chapter 4's base model and its fine-tunes
+(Eq. (4.5)), Chapter 5's part segmenter and per-scene NeRF fits, Chapter 6's Table 6.1
+rows (R3D-18, cross-entropy; a contrastive row costs about two such passes per step) and
+§7.1's query networks. Not probed: Chapter 4's per-scene text-to-3D optimisations and its
+evaluators, Chapter 5's DMTet distillation and edits, and §7.2 (no training).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TrainingProbe", "PROBED", "probe_trainings"]
+__all__ = ["NOT_PROBED", "PROBED", "TrainingProbe", "probe_trainings"]
 
 
 @dataclass(frozen=True)
@@ -174,12 +176,123 @@ def _uniplane_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProb
                           total, float(np.median(history.s_per_step.iloc[1:])), _peak_memory_mb(device), tuple(history.loss), device)]
 
 
+def _planarnerf_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
+    """Ch. 3: online PlanarNeRF mapping iterations (M rays, the profile's samples) on a walkthrough at Fig. 3.7's image size.
+
+    One iteration's cost is set by the rays and samples per ray, so the probe's seconds
+    per iteration (the median mapping iteration, plus its share of the per-frame work
+    outside the iterations: plane fitting, memory bank, tracking; on two frames) stand
+    for every run. Iterations per run: ``first_frame_iterations + frames ×
+    iterations_per_frame``, with a Chapter 2 room's frames taken as its
+    ``ablation_fragments`` 9-keyframe fragments.
+    """
+    from semstruct.chapters.ch3_planarnerf import online_settings
+    from semstruct.data.synth.plane_views import random_room_views
+    from semstruct.methods.planarnerf.online import run_online
+
+    views = random_room_views(np.random.default_rng((params.seed, 3, 0)), 2, params.extra_width, params.extra_height)
+    per_frame = max(1, steps // 2)
+    settings = replace(online_settings(params), first_frame_iterations=per_frame, iterations_per_frame=per_frame)
+    tic = time.perf_counter()
+    result = run_online(views, settings, progress=False, frame_limit=2)
+    wall = time.perf_counter() - tic
+    h = result.history
+    iteration_s = (h.time_geometry_ms + h.time_plane_ms).to_numpy() / 1e3
+    # an iteration's median, plus its share of the per-frame work outside the iterations (fitting, bank, tracking)
+    seconds = float(np.median(iteration_s[1:])) + max(0.0, wall - float(iteration_s.sum())) / len(h)
+    losses = tuple(float(x) for x in h["total"])
+    device = str(next(result.field.parameters()).device)
+
+    def iterations(frames: int) -> int:
+        return params.first_frame_iterations + frames * params.iterations_per_frame
+
+    room_frames = 9 * params.ablation_fragments
+    n_ablations = (len(params.ablation_similarities) + len(params.ablation_tau_dist) + len(params.ablation_psi)
+                   + len(params.ablation_rays) + sum(len(v) for v in params.ablation_fitter.values()))
+    memory = _peak_memory_mb(device)
+    return [
+        TrainingProbe("ch3_planarnerf", f"Tables 3.1-3.2: {params.n_rooms} rooms × 2 sets × PlanarNeRF-S/-SS ({room_frames} frames each)",
+                      4 * params.n_rooms * iterations(room_frames), seconds, memory, losses, device),
+        TrainingProbe("ch3_planarnerf", f"ablations (Tables 3.3-3.5, Figs. 3.6, 3.8): {n_ablations} runs × {params.ablation_rooms} rooms",
+                      n_ablations * params.ablation_rooms * iterations(room_frames), seconds, memory, losses, device),
+        TrainingProbe("ch3_planarnerf", f"Fig. 3.7: 3 runs of {params.extra_frames} frames at {params.extra_width}×{params.extra_height}",
+                      3 * iterations(params.extra_frames), seconds, memory, losses, device),
+    ]
+
+
+def _ea3d_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
+    """Ch. 5: the part segmenter (SAM stand-in) and each scene's initial NeRF fit, at the profile's view size and rays."""
+    from semstruct.chapters import ch5_ea3d as ch5
+    from semstruct.data.synth.composite_objects import make_composite, parse_composite_spec, render_composite_views
+    from semstruct.methods.ea3d.object_field_fit import fit_field_to_views
+    from semstruct.methods.ea3d.segmenter import SegmenterSettings, train_part_segmenter
+    from semstruct.nn.object_field import ObjectField, ObjectFieldConfig
+    from semstruct.render.object_views import sample_orbit
+    from semstruct.render.raycast import default_intrinsics
+
+    rng = np.random.default_rng(params.seed)
+    images, parts, nouns, _ = ch5.composite_views(params, 2, params.segmenter_views, rng)
+    tic = time.perf_counter()
+    segmenter, _, history = train_part_segmenter(
+        images, parts, nouns, SegmenterSettings(steps=steps, image_size=params.view_size, seed=params.seed), progress=False
+    )
+    seg_seconds = (time.perf_counter() - tic) / steps
+    seg_device = str(next(segmenter.parameters()).device)
+    seg_losses = tuple(float(x) for x in history["segmenter_loss"])
+    seg = TrainingProbe("ch5_ea3d", "part segmenter + grounder", params.segmenter_steps, seg_seconds, _peak_memory_mb(seg_device),
+                        seg_losses, seg_device)
+
+    support, items = parse_composite_spec(params.scenes[0])
+    composite = make_composite(support, items, np.random.default_rng(params.seed))
+    K = default_intrinsics(params.view_size, params.view_size)
+    poses, _, _ = sample_orbit(np.random.default_rng(params.seed), params.train_views, (-10.0, 60.0))
+    views, view_parts = render_composite_views(composite.obj, poses, K, params.view_size, params.view_size)
+    field = ObjectField(ObjectFieldConfig(seed=params.seed))
+    settings = replace(ch5.field_fit_settings(params), iterations=steps, seed=params.seed)
+    tic = time.perf_counter()
+    fit = fit_field_to_views(field, views, poses, K, settings, alphas=view_parts >= 0, progress=False)
+    nerf_seconds = (time.perf_counter() - tic) / steps
+    device = str(next(field.parameters()).device)
+    losses = tuple(float(x) for x in fit["loss"])
+    nerf = TrainingProbe("ch5_ea3d", f"initial NeRF of {len(params.scenes)} scenes ({params.nerf_rays} rays per step)",
+                         params.nerf_iterations * len(params.scenes), nerf_seconds, _peak_memory_mb(device), losses, device)
+    return [seg, nerf]
+
+
+def _query_net_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
+    """§7.1: the detection-query network, one cloud per step, on one room observed in every setup at the profile's size."""
+    from semstruct.chapters.ch7_omniplane import observe, setups, train_settings
+    from semstruct.data.synth.plane_views import random_room_views
+    from semstruct.methods.ominiplane.model import train_query_net
+    from semstruct.render.textures import MATERIALS
+
+    views = random_room_views(np.random.default_rng(params.seed), params.frames_per_scene, params.width, params.height,
+                              depth_noise=params.depth_noise)
+    clouds = [item["cloud"] for item in observe(params, [views], np.random.default_rng(params.seed + 1))]
+    settings = replace(train_settings(params), epochs=max(1, math.ceil(steps / len(clouds))))
+    tic = time.perf_counter()
+    net, losses = train_query_net(clouds, len(MATERIALS) + 1, settings, params.seed, progress=False)
+    seconds = (time.perf_counter() - tic) / len(losses)
+    device = str(next(net.parameters()).device)
+    n_nets = 1 + int(params.ablation_no_normals) + len(params.ablation_queries)
+    per_net = params.epochs * params.n_train_scenes * len(setups(params))
+    return [TrainingProbe("ch7_omniplane", f"{n_nets} query networks (main and ablations), {len(setups(params))} setups per room",
+                          n_nets * per_net, seconds, _peak_memory_mb(device), tuple(float(x) for x in losses), device)]
+
+
 PROBED: dict[str, Callable[[Any, Any, int], list[TrainingProbe]]] = {
     "ch2_uniplane": _uniplane_probes,
+    "ch3_planarnerf": _planarnerf_probes,
     "ch4_orientdream": _diffusion_probes,
+    "ch5_ea3d": _ea3d_probes,
     "ch6_cuts": _cut_probes,
+    "ch7_omniplane": _query_net_probes,
 }
 """The chapters whose trainings :func:`probe_trainings` measures."""
+
+NOT_PROBED = ("Ch. 4's per-scene text-to-3D optimisations and evaluators, Ch. 5's DMTet distillation, CLIP and edits, "
+              "§7.2 (no training)")
+"""What the probes leave out, for the plan's last line."""
 
 
 def probe_trainings(chapter: str, params: Any, runtime: Any, *, steps: int = 4, check: bool = False) -> list[TrainingProbe]:

@@ -47,7 +47,7 @@ from semstruct.core.checkpoint import load_checkpoint
 from semstruct.core.runtime import Runtime, current
 from semstruct.core.source_digest import code_digest
 
-__all__ = ["TrainingRun", "fingerprint", "FORMAT"]
+__all__ = ["TrainingRun", "fingerprint", "join_process_group", "FORMAT"]
 
 FORMAT = "semstruct-training-checkpoint-1"
 T = TypeVar("T")
@@ -127,7 +127,7 @@ class _Tracked:
     numpy_rngs: dict[str, np.random.Generator] = field(default_factory=dict)
 
 
-def _join_process_group(runtime: Runtime) -> None:
+def join_process_group(runtime: Runtime) -> None:
     """Join the ``torchrun`` process group once per process (``env://`` rendezvous)."""
     import torch.distributed as dist
 
@@ -165,7 +165,7 @@ class TrainingRun:
         runtime: Runtime | None = None,
     ) -> None:
         self.runtime = runtime or current()
-        _join_process_group(self.runtime)
+        join_process_group(self.runtime)
         self.name = name
         self._identity = (name, config, inputs, self.runtime.precision, code_digest(code))
         self._tracked = _Tracked()
