@@ -104,39 +104,41 @@ def predict_fragment(
     (voxels outside every view frustum have probability 0).
 
     ``track_queries`` (K, width) are prepended to the detection queries (§2.3.3). The
-    network is put in eval mode. ``plane_params`` picks the parameters of each detected
-    plane (see :func:`mask_plane_parameters`).
+    network is put in eval mode; it runs on the device its parameters are on, and the
+    prediction comes back as NumPy arrays. ``plane_params`` picks the parameters of each
+    detected plane (see :func:`mask_plane_parameters`).
     """
     net.eval()
     voxels = net.voxels(fragment)
     prob = voxels.occupancy.sigmoid() * voxels.seen
     occupied = torch.nonzero(prob.reshape(-1) > occupancy_threshold)[:, 0]
-    idx = occupied.numpy()
+    idx = occupied.cpu().numpy()
     centres = fragment.centers()[idx]
-    normals = voxels.normal.reshape(3, -1)[:, occupied].T.numpy().astype(np.float64)
-    offsets = voxels.offset.reshape(-1)[occupied].numpy() + normals @ grid_center(fragment)
+    normals = voxels.normal.reshape(3, -1)[:, occupied].T.cpu().numpy().astype(np.float64)
+    offsets = voxels.offset.reshape(-1)[occupied].cpu().numpy() + normals @ grid_center(fragment)
     out = dict(
-        occupancy_prob=prob.numpy(),
-        tsdf=voxels.tsdf.numpy(),
+        occupancy_prob=prob.cpu().numpy(),
+        tsdf=voxels.tsdf.cpu().numpy(),
         voxel_index=idx,
         centers=centres,
         normals=normals,
         offsets=offsets,
-        plane_centers=centres + voxels.center.reshape(3, -1)[:, occupied].T.numpy(),
-        voxel_embeddings=voxels.embedding.reshape(voxels.embedding.shape[0], -1)[:, occupied].T.numpy(),
+        plane_centers=centres + voxels.center.reshape(3, -1)[:, occupied].T.cpu().numpy(),
+        voxel_embeddings=voxels.embedding.reshape(voxels.embedding.shape[0], -1)[:, occupied].T.cpu().numpy(),
     )
     if not net.config.use_queries:
         return FragmentPrediction(**out)
-    tracks = None if track_queries is None or len(track_queries) == 0 else torch.as_tensor(track_queries, dtype=torch.float32)
+    device = next(net.parameters()).device
+    tracks = None if track_queries is None or len(track_queries) == 0 else torch.as_tensor(track_queries, dtype=torch.float32, device=device)
     n_track = 0 if tracks is None else len(tracks)
     if len(idx) == 0:
         planes = PlaneSet.empty(fragment.voxel_size, net.config.width)
         return FragmentPrediction(**out, planes=planes, track_source=np.zeros(0, np.int64))
     q = net.detect(voxels, occupied, fragment, tracks)
-    plane_prob = q.class_logits.softmax(dim=1)[:, 0].numpy()
-    queries, labels = assign_voxels(plane_prob, q.mask_logits.sigmoid().numpy(), class_threshold, mask_threshold)
+    plane_prob = q.class_logits.softmax(dim=1)[:, 0].cpu().numpy()
+    queries, labels = assign_voxels(plane_prob, q.mask_logits.sigmoid().cpu().numpy(), class_threshold, mask_threshold)
     if plane_params == "query":
-        params = world_planes(q.planes[queries].numpy().astype(np.float64), fragment)
+        params = world_planes(q.planes[queries].cpu().numpy().astype(np.float64), fragment)
     else:
         params = mask_plane_parameters(labels, len(queries), centres, normals, offsets, plane_params)
     planes = PlaneSet(
@@ -144,7 +146,7 @@ def predict_fragment(
         centres,
         labels,
         fragment.voxel_size,
-        q.embeddings[queries].numpy(),
+        q.embeddings[queries].cpu().numpy(),
     )
     return FragmentPrediction(**out, planes=planes, track_source=np.where(queries < n_track, queries, -1))
 
