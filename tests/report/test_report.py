@@ -126,3 +126,20 @@ def test_sizing_says_whether_the_paper_effect_was_detectable():
         Claim.from_comparison("p", "r", "c", "p", parts, "n", paper_effect={"set C": 0.1})
     # the ledger round-trips the sizing
     assert Claim(**json.loads(json.dumps(asdict(c2)))).sizing == c2.sizing
+
+
+def test_overview_adds_up_times_and_verdicts_against_the_budgets(tmp_path):
+    from semstruct.chapters import CHAPTERS
+
+    _finished_chapter(tmp_path)  # ch7_wireframes, smoke, 12.3 s
+    out = tmp_path / "reports" / "ch7_omniplane"
+    out.mkdir(parents=True)
+    write_claims(out, [Claim("d1", "§7.1", "x", 1, 2, True)])
+    slow = CHAPTERS["ch7_omniplane"].budget_seconds["smoke"] + 1
+    (out / "run.json").write_text(json.dumps({"profile": "smoke", "seconds": slow, "finished": "2026-01-01T00:00:00+00:00"}))
+    text = render_readme(tmp_path)
+    assert "| ch7_wireframes | smoke | 12 | 60 | yes | 1 | 1 | 1 |" in text
+    assert f"| ch7_omniplane | smoke | {slow:.0f} | 60 | **no** | 1 | 0 | 0 |" in text
+    assert "| ch2_uniplane | not run |" in text
+    assert "| **all** | | | | | **2** | **1** | **1** |" in text
+    assert f"smoke: 2 chapters in {(12.3 + slow) / 60:.1f} min (budget 10 min: within)" in text

@@ -34,6 +34,7 @@ __all__ = [
     "Ch7OminiplaneParams",
     "Ch7WireframesParams",
     "Chapter",
+    "PIPELINE_BUDGET_SECONDS",
     "ChapterParams",
     "ExistingDir",
     "ExistingFile",
@@ -55,6 +56,9 @@ class Chapter:
     params_model: type[ChapterParams]
     budget_seconds: dict[str, float]
 
+
+PIPELINE_BUDGET_SECONDS: dict[str, float] = {"smoke": 600.0, "default": 5400.0}
+"""Wall time of every chapter together per profile on a 2-core CPU (DESIGN.md's budgets: smoke 10 min, default 90 min)."""
 
 CHAPTERS: dict[str, Chapter] = {
     chapter.name: chapter

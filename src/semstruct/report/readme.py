@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from semstruct.chapters import CHAPTERS
+from semstruct.chapters import CHAPTERS, PIPELINE_BUDGET_SECONDS
 from semstruct.core.atomic import atomic_outputs
 from semstruct.report.claims import Claim, read_claims
 from semstruct.report.values import brief, effect_of, is_long
@@ -126,6 +126,40 @@ def chapter_section(reports: Path, chapter: str) -> str:
     return "".join(parts)
 
 
+def overview(reports: Path) -> str:
+    """One row per chapter: profile, wall time against its budget, verdict counts; and the totals per profile.
+
+    A chapter that has not run or whose last run failed shows that instead of numbers.
+    """
+    lines = ["| chapter | profile | seconds | budget (s) | within | reproduced | contradicted | inconclusive |",
+             "|---|---|---:|---:|---|---:|---:|---:|"]
+    totals: dict[str, list[float]] = {}
+    sums = {v: 0 for v in VERDICTS}
+    for chapter, spec in CHAPTERS.items():
+        out = reports / chapter
+        if (out / "FAILED.txt").is_file() or not (out / "run.json").is_file():
+            state = "last run failed" if (out / "FAILED.txt").is_file() else "not run"
+            lines.append(f"| {chapter} | {state} | | | | | | |")
+            continue
+        run = json.loads((out / "run.json").read_text())
+        counts = verdict_counts(read_claims(out / "claims.json"))
+        profile, seconds = run["profile"], float(run["seconds"])
+        budget = spec.budget_seconds.get(profile)
+        within = "" if budget is None else ("yes" if seconds <= budget else "**no**")
+        totals.setdefault(profile, []).append(seconds)
+        for v in VERDICTS:
+            sums[v] += counts[v]
+        lines.append(f"| {chapter} | {profile} | {seconds:.0f} | {'' if budget is None else f'{budget:.0f}'} | {within} | "
+                     + " | ".join(str(counts[v]) for v in VERDICTS) + " |")
+    lines.append("| **all** | | | | | " + " | ".join(f"**{sums[v]}**" for v in VERDICTS) + " |")
+    notes = []
+    for profile, values in totals.items():
+        budget = PIPELINE_BUDGET_SECONDS.get(profile)
+        limit = "" if budget is None else f" (budget {budget / 60:.0f} min: {'within' if sum(values) <= budget else '**over**'})"
+        notes.append(f"{profile}: {len(values)} chapters in {sum(values) / 60:.1f} min{limit}")
+    return "\n".join(lines) + ("\n\nTotal wall time, " + "; ".join(notes) + ".\n" if notes else "\n")
+
+
 def render_readme(root: Path) -> str:
     """The text of ``reports/README.md`` for the repository at ``root``."""
     reports = root / "reports"
@@ -144,7 +178,7 @@ def render_readme(root: Path) -> str:
         "are decided by the property itself (their note says so). A claim that did not reproduce is "
         "reported as such.\n\n"
     )
-    return intro + "\n".join(sections)
+    return intro + "## Overview\n\n" + overview(reports) + "\n" + "\n".join(sections)
 
 
 def write_readme(root: str | Path = ".") -> Path:
