@@ -194,7 +194,7 @@ def to_uint8(x: torch.Tensor) -> np.ndarray:
     """(V, 3, H, W) renders in [0, 1] as uint8 images (V, H, W, 3)."""
     import numpy as np
 
-    return (x.clamp(0, 1).permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
+    return (x.detach().cpu().clamp(0, 1).permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
 
 
 def progress_logger(params: Ch4OrientdreamParams, rec: Any, method: str, pose: np.ndarray) -> Callable[[int, Any], None]:

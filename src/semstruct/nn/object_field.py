@@ -37,6 +37,7 @@ import trimesh
 from skimage.measure import marching_cubes
 from torch import nn
 
+from semstruct.nn.devices import module_device
 from semstruct.nn.hash_grid import HashGrid, one_blob
 
 __all__ = [
@@ -341,11 +342,13 @@ def render_views(
     Every pixel ray (:func:`view_rays`) is clipped to the box ``[−1, 1]³`` (:func:`ray_box`)
     and rendered with :func:`render_rays` (``n_samples`` per ray inside the box), composited
     over ``background`` (white by default, as the object data of
-    :func:`~semstruct.render.object_views.render_object`).
+    :func:`~semstruct.render.object_views.render_object`). The rays are rendered on the
+    device of the field's parameters, and so are the images.
     """
     origins, dirs = view_rays(poses, K, width, height)
     b = origins.shape[0]
-    origins, dirs = origins.reshape(-1, 3), dirs.reshape(-1, 3)
+    device = module_device(field, origins.device)
+    origins, dirs = origins.reshape(-1, 3).to(device), dirs.reshape(-1, 3).to(device)
     near, far = ray_box(origins, dirs)
     out = render_rays(field, origins, dirs, near, far, n_samples, background=background, generator=generator, perturb=perturb)
     return out.rgb.reshape(b, height, width, 3).permute(0, 3, 1, 2)

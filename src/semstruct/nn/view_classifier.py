@@ -192,8 +192,8 @@ class ViewClassifier(nn.Module):
         self.category_head = nn.Linear(config.feature_dim, config.n_categories)
 
     def conv_features(self, x: torch.Tensor) -> list[torch.Tensor]:
-        """Feature maps of the convolutional stages (the LPIPS layers), see :meth:`ConvEncoder.stage_features`."""
-        return self.encoder.stage_features(x)
+        """Feature maps of the convolutional stages (the LPIPS layers), see :meth:`ConvEncoder.stage_features`; ``x`` moves to the model's device."""
+        return self.encoder.stage_features(x.to(next(self.parameters()).device))
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         features = self.encoder(x)

@@ -88,7 +88,8 @@ def fit_field_to_views(
     ``alphas`` (N, H, W) bool, the object's coverage, switches on random backgrounds (module
     docstring); without them the images are taken as composited onto ``settings.background``.
 
-    Returns one row per step: ``step``, ``loss`` (MSE in [0, 1] colour units), ``psnr``
+    The field trains on the device of its parameters. Returns one row per step: ``step``,
+    ``loss`` (MSE in [0, 1] colour units), ``psnr``
     (of that batch) and ``elapsed`` seconds.
     """
     n, h, w = _check_views(images, poses)
@@ -103,6 +104,7 @@ def fit_field_to_views(
             raise ValueError(f"alphas must have shape {(n, h, w)}, got {alphas.shape}")
         coverage = torch.as_tensor(alphas.reshape(-1), dtype=torch.float32)[:, None]
     hits = torch.nonzero(far > near).squeeze(1)  # rays that miss the box only ever see the background
+    device = next(field.parameters()).device  # the rays stay on the CPU; each step's batch moves to the field
     opt = torch.optim.Adam(field.parameters(), lr=settings.lr, betas=(0.9, 0.99), eps=1e-15)
     rows, start = [], time.perf_counter()
     bar = tqdm(range(settings.iterations), desc="nerf fit", disable=not progress)
@@ -113,11 +115,13 @@ def fit_field_to_views(
         else:
             background = torch.rand((len(pick), 3), generator=gen)
             target = coverage[pick] * colours[pick] + (1.0 - coverage[pick]) * background
+        if isinstance(background, torch.Tensor):
+            background = background.to(device)
         out = render_rays(
-            field, origins[pick], dirs[pick], near[pick], far[pick], settings.n_samples,
-            background=background, generator=gen, perturb=True,
+            field, origins[pick].to(device), dirs[pick].to(device), near[pick].to(device), far[pick].to(device),
+            settings.n_samples, background=background, generator=gen, perturb=True,
         )
-        loss = F.mse_loss(out.rgb, target)
+        loss = F.mse_loss(out.rgb, target.to(device))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

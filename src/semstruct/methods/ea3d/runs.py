@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from semstruct.core.runtime import current
 from semstruct.data.synth.composite_objects import CompositeObject, make_composite, parse_composite_spec, render_composite_views
 from semstruct.methods.ea3d.distill import DistillSettings, DistillTargets, distill_dmtets, distillation_targets, init_dmtet
 from semstruct.methods.ea3d.editing import (
@@ -134,10 +135,11 @@ def _fit_object(obj: ProceduralObject, K, size: int, n_views: int, settings: Fie
     rng = np.random.default_rng(seed)
     poses, _, _ = sample_orbit(rng, n_views, (-10.0, 60.0))
     images, parts = render_composite_views(obj, poses, K, size, size)
-    field = ObjectField(ObjectFieldConfig(seed=seed))
+    # the fit runs on the runtime's device; the scene's later stages use the fitted field on the CPU
+    field = ObjectField(ObjectFieldConfig(seed=seed)).to(current().device)
     tic = time.perf_counter()
     history = fit_field_to_views(field, images, poses, K, settings, alphas=parts >= 0, progress=progress)
-    return field, history, time.perf_counter() - tic
+    return field.cpu(), history, time.perf_counter() - tic
 
 
 def prepare_scene(

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -32,11 +33,13 @@ import numpy as np
 import pandas as pd
 import torch
 import torch.nn.functional as F
+
 from semstruct.core.progress import tqdm
 
 from semstruct.methods.orientdream.diffusion import Condition, NoiseSchedule, guided_eps, make_condition, sds_grad
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding, view_suffix
 from semstruct.methods.orientdream.unet import ConditionalUNet
+from semstruct.nn.devices import module_device
 from semstruct.nn.object_field import render_views
 from semstruct.nn.text_encoder import TextEncoder
 from semstruct.render.object_views import DEFAULT_DISTANCE, orbit_pose
@@ -232,8 +235,10 @@ class DiffusionGuidance:
 
     @torch.no_grad()
     def eps(self, x_t: torch.Tensor, t: torch.Tensor, poses: torch.Tensor, azimuths: torch.Tensor, elevations: torch.Tensor) -> torch.Tensor:
+        """``ε̂`` of ``x_t`` ``(B, 3, H, W)``, computed on the UNet's device and returned on ``x_t``'s."""
         cond, uncond = self.conditions(poses, azimuths, elevations)
-        return guided_eps(self.unet, x_t, t, cond, uncond, self.scale, self.schedule)
+        device = module_device(self.unet)
+        return guided_eps(self.unet, x_t.to(device), t, cond, uncond, self.scale, self.schedule).to(x_t.device)
 
 
 def _check_pair(unet: ConditionalUNet, text_encoder: TextEncoder, camera: bool) -> None:
@@ -481,6 +486,24 @@ Renderer = Callable[[CameraBatch], torch.Tensor]
 """``render(cameras) → (B, 3, H, W)`` images in ``[0, 1]``, differentiable in the optimised module."""
 
 
+@contextmanager
+def _on_guidance_device(field: torch.nn.Module, guidance: Guidance, render: Renderer | None) -> Iterator[None]:
+    """The volume-rendered field on its guidance's UNet's device while it is optimised, back where it was afterwards.
+
+    A custom ``render`` (a rasterised DMTet) keeps its module where it is.
+    """
+    unet = getattr(guidance, "unet", None)
+    home = module_device(field)
+    if render is not None or unet is None or module_device(unet) == home:
+        yield
+        return
+    field.to(module_device(unet))
+    try:
+        yield
+    finally:
+        field.to(home)
+
+
 def _optimizer(field: torch.nn.Module, settings) -> torch.optim.Adam:
     return torch.optim.Adam(field.parameters(), lr=settings.lr, betas=(0.9, 0.99), eps=settings.adam_eps)
 
@@ -509,6 +532,9 @@ def optimize_sds(
 ) -> pd.DataFrame:
     """Score distillation (DreamFusion, §4.3.2's SDS pipeline): optimise ``field`` in place.
 
+    The field is optimised on the device of the guidance's UNet and put back where it was
+    afterwards (as is :func:`optimize_decoupled`'s).
+
     Each step samples ``batch`` cameras (:func:`sample_cameras`), renders them
     (differentiably), draws ``t`` per view in ``t_range`` and ``ε``, forms
     ``x_t = √ᾱ_t x + √(1 − ᾱ_t) ε``, asks the guidance for ``ε̂`` once (no gradient
@@ -525,6 +551,11 @@ def optimize_sds(
         ``t_mean``, ``diffusion_evals`` and ``nerf_updates`` (cumulative; one evaluation is
         one guided ``ε̂``, i.e. two UNet passes), ``seconds`` (this step) and ``elapsed``.
     """
+    with _on_guidance_device(field, guidance, render):
+        return _sds_loop(field, guidance, ranges, settings, progress, on_step, render)
+
+
+def _sds_loop(field, guidance, ranges, settings, progress, on_step, render) -> pd.DataFrame:
     gen = torch.Generator().manual_seed(settings.seed)
     opt = _optimizer(field, settings)
     schedule = guidance.schedule
@@ -536,7 +567,7 @@ def optimize_sds(
         cams = sample_cameras(ranges, settings.batch, gen, width=settings.width, height=settings.height)
         x = _render(field, cams, settings, gen, render)
         t = _timesteps(settings.t_range, settings.batch, schedule.timesteps, gen)
-        noise = torch.randn(x.shape, generator=gen)
+        noise = torch.randn(x.shape, generator=gen).to(x.device)
         x_t = schedule.q_sample(x.detach(), t, noise)
         eps = guidance.eps(x_t, t, cams.poses, cams.azimuths, cams.elevations)
         grad, loss = sds_grad(x, eps, noise, t, schedule)
@@ -592,6 +623,11 @@ def optimize_decoupled(
         last of them), ``step_size`` (timesteps), ``t_mean``, ``diffusion_evals`` and
         ``nerf_updates`` (cumulative), ``seconds`` (this step) and ``elapsed``.
     """
+    with _on_guidance_device(field, guidance, render):
+        return _decoupled_loop(field, guidance, ranges, settings, progress, on_step, render)
+
+
+def _decoupled_loop(field, guidance, ranges, settings, progress, on_step, render) -> pd.DataFrame:
     gen = torch.Generator().manual_seed(settings.seed)
     opt = _optimizer(field, settings)
     schedule = guidance.schedule
@@ -604,7 +640,7 @@ def optimize_decoupled(
         cams = sample_cameras(ranges, settings.batch, gen, width=settings.width, height=settings.height)
         x = _render(field, cams, settings, gen, render)
         t = _timesteps(settings.t_bounds(step), settings.batch, schedule.timesteps, gen)
-        noise = torch.randn(x.shape, generator=gen)
+        noise = torch.randn(x.shape, generator=gen).to(x.device)
         x_t = schedule.q_sample(x.detach(), t, noise)
         eps = guidance.eps(x_t, t, cams.poses, cams.azimuths, cams.elevations)
         jump = settings.step_size(step, schedule.timesteps)

@@ -238,7 +238,7 @@ def depth_guided_samples(
         mids = 0.5 * (z[:, 1:] + z[:, :-1])
         upper = torch.cat([mids, z[:, -1:]], -1)
         lower = torch.cat([z[:, :1], mids], -1)
-        z = lower + (upper - lower) * torch.rand(z.shape, generator=generator)
+        z = lower + (upper - lower) * torch.rand(z.shape, generator=generator).to(z.device)
     return z.contiguous()
 
 
@@ -318,10 +318,10 @@ def grid_smoothness(
     lo, hi = grid.bounds[0], grid.bounds[1]
     span = (n_pts - 1) * voxel
     offset_max = (hi - lo - span - 2 * margin).clamp_min(0.0)
-    offset = torch.rand(3, generator=generator) * offset_max + margin
-    ar = torch.arange(n_pts - 1, dtype=torch.float32)
+    offset = torch.rand(3, generator=generator).to(lo.device) * offset_max + margin
+    ar = torch.arange(n_pts - 1, dtype=torch.float32, device=lo.device)
     coords = torch.stack(torch.meshgrid(ar, ar, ar, indexing="ij"), dim=-1)  # (n−1, n−1, n−1, 3)
-    pts = (coords + torch.rand(3, generator=generator)) * voxel + lo + offset
+    pts = (coords + torch.rand(3, generator=generator).to(lo.device)) * voxel + lo + offset
     f = grid(pts.reshape(-1, 3)).reshape(*coords.shape[:3], -1)
     tv = ((f[1:] - f[:-1]) ** 2).sum() + ((f[:, 1:] - f[:, :-1]) ** 2).sum() + ((f[:, :, 1:] - f[:, :, :-1]) ** 2).sum()
     return tv / n_pts**3

@@ -13,6 +13,8 @@ import numpy as np
 import torch
 from skimage.measure import marching_cubes
 
+from semstruct.nn.devices import module_device
+
 __all__ = ["extract_mesh", "cull_to_views"]
 
 
@@ -30,6 +32,7 @@ def extract_mesh(
     Parameters
     ----------
     field : module with ``sdf(x (..., 3)) -> (...)`` and ``forward(x)["plane_logits"] (..., C)``
+        (evaluated on the device of its parameters)
     bounds : (2, 3) array_like
         Box to mesh.
     resolution : int
@@ -52,8 +55,9 @@ def extract_mesh(
     step = float((box[1] - box[0]).max()) / (int(resolution) - 1)
     axes = [np.arange(lo, hi + 0.5 * step, step) for lo, hi in zip(box[0], box[1])]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    device = module_device(field)
     pts = torch.as_tensor(grid, dtype=torch.float32)
-    sdf = torch.cat([field.sdf(pts[s : s + chunk]) for s in range(0, len(pts), chunk)]).numpy()
+    sdf = torch.cat([field.sdf(pts[s : s + chunk].to(device)).cpu() for s in range(0, len(pts), chunk)]).numpy()
     volume = sdf.reshape(*(len(a) for a in axes))
     empty = (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64))
     if not (volume.min() < 0.0 < volume.max()):
@@ -61,7 +65,7 @@ def extract_mesh(
     verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(step, step, step))
     verts = verts + box[0]
     vt = torch.as_tensor(verts, dtype=torch.float32)
-    probs = torch.cat([torch.softmax(field(vt[s : s + chunk])["plane_logits"], dim=-1) for s in range(0, len(vt), chunk)])
+    probs = torch.cat([torch.softmax(field(vt[s : s + chunk].to(device))["plane_logits"], dim=-1).cpu() for s in range(0, len(vt), chunk)])
     conf, cls = probs.max(dim=-1)
     labels = torch.where(conf >= min_confidence, cls + 1, 0).numpy().astype(np.int64)
     return verts.astype(np.float64), faces.astype(np.int64), labels

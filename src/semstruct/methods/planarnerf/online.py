@@ -41,7 +41,9 @@ from dataclasses import field as dataclass_field
 import numpy as np
 import pandas as pd
 import torch
+
 from semstruct.core.progress import tqdm
+from semstruct.core.runtime import current
 
 from semstruct.geometry.camera import backproject, normals_from_depth
 from semstruct.methods.planarnerf.field import (
@@ -404,7 +406,8 @@ def run_online(
     box = _default_bounds(views) if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3)
     far = settings.far if settings.far is not None else float(np.linalg.norm(box[1] - box[0]))
     cfg = dataclasses.replace(settings.field_config, block_plane_gradients=settings.block_plane_gradients)
-    field = PlanarNeRFField(box, settings.n_planes, cfg)
+    device = torch.device(current().device)  # data stay on the CPU; each iteration's batch moves
+    field = PlanarNeRFField(box, settings.n_planes, cfg).to(device)
     optimizer = torch.optim.Adam(field.parameters(), lr=settings.lr, betas=(0.9, 0.99), eps=1e-15)
     weights = {**DEFAULT_LOSS_WEIGHTS, **settings.loss_weights}
     timer = _PlaneMLPTimer(field.plane_net)
@@ -448,11 +451,12 @@ def run_online(
         for _ in range(n_iterations):
             frames, pix = _sample_pixels(rng, i, keyframes, n_pixels, settings)
             t0 = time.perf_counter()
-            labels = torch.as_tensor(labeler(data, frames, pix))
+            label_ids = np.asarray(labeler(data, frames, pix))
+            labels = torch.as_tensor(label_ids).to(device)
             t_labels = time.perf_counter() - t0
             if on_frame is not None:
                 frame_points.append(_gather(data, frames, pix, "points"))
-                frame_classes.append(labels.numpy())
+                frame_classes.append(label_ids)
 
             timer.take()  # drop plane-MLP time of anything outside this step (e.g. on_frame)
             t1 = time.perf_counter()
@@ -461,6 +465,7 @@ def run_online(
                 torch.as_tensor(_gather(data, frames, pix, name), dtype=torch.float32) for name in ("dirs", "rgb", "depth")
             )
             z = depth_guided_samples(settings.rays, settings.near, far, settings.n_samples, depth, generator=gen)
+            origins, dirs, rgb, depth, z = (t.to(device) for t in (origins, dirs, rgb, depth, z))
             out = render_rays(field, origins, dirs, z)
             losses = planarnerf_losses(
                 out, rgb, depth, z, out["sdf"], labels, weights, trunc=cfg.trunc, sc_factor=cfg.sc_factor, field=field

@@ -31,6 +31,7 @@ from scipy.spatial.transform import Rotation
 from torch import nn
 
 from semstruct.methods.planarnerf.field import DEFAULT_LOSS_WEIGHTS, depth_guided_samples, planarnerf_losses, render_rays
+from semstruct.nn.devices import module_device
 
 __all__ = ["TrackingSettings", "pose_parameters", "pose_from_parameters", "predict_pose", "track_frame", "ate_rmse"]
 
@@ -255,10 +256,12 @@ def track_frame(
     weights = {**DEFAULT_LOSS_WEIGHTS, **(loss_weights or {})}
 
     pick = valid[torch.randperm(len(valid), generator=generator)[: settings.rays]]
-    dirs, colours, d = dirs[pick], colours[pick], d[pick]
+    device = module_device(field)  # the pixels are drawn on the CPU, then move to the field
+    dirs, colours, d_cpu = dirs[pick].to(device), colours[pick].to(device), d[pick]
+    d = d_cpu.to(device)
     n = len(pick)
 
-    rot, trans = (nn.Parameter(t) for t in pose_parameters(init_pose))
+    rot, trans = (nn.Parameter(t.to(device)) for t in pose_parameters(init_pose))
     optimizer = torch.optim.Adam([{"params": [rot], "lr": settings.lr_rot}, {"params": [trans], "lr": settings.lr_trans}])
     params = list(field.parameters())
     flags = [p.requires_grad for p in params]
@@ -270,7 +273,7 @@ def track_frame(
             pose = pose_from_parameters(rot, trans)
             world_dirs = (dirs @ pose[:3, :3].T).float()
             origins = pose[:3, 3].float().expand(n, 3)
-            z = depth_guided_samples(n, near, far, settings.n_samples, d, generator=generator)
+            z = depth_guided_samples(n, near, far, settings.n_samples, d_cpu, generator=generator).to(device)
             out = render_rays(field, origins, world_dirs, z)
             loss = planarnerf_losses(out, colours, d, z, out["sdf"], None, weights, trunc=trunc, sc_factor=sc_factor)["total"]
             value = float(loss.detach())
@@ -283,7 +286,7 @@ def track_frame(
     finally:
         for p, flag in zip(params, flags):
             p.requires_grad_(flag)
-    return best_pose.numpy().astype(np.float64), losses
+    return best_pose.cpu().numpy().astype(np.float64), losses
 
 
 def _rigid_alignment(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

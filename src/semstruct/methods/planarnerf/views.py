@@ -12,6 +12,7 @@ import torch
 
 from semstruct.methods.planarnerf.field import PlanarNeRFField, depth_guided_samples, render_rays
 from semstruct.methods.planarnerf.online import camera_directions
+from semstruct.nn.devices import module_device
 
 __all__ = ["render_field_view"]
 
@@ -24,18 +25,20 @@ def render_field_view(
     """``{"rgb" (H, W, 3) in [0, 1], "depth" (H, W) m, "plane" (H, W) class (−1 where the ray hits nothing)}``.
 
     ``pose`` is camera-to-world (OpenCV). A ray hits nothing when its weights sum below 0.5.
+    The rays are rendered on the device of the field's parameters.
     """
     pose = np.asarray(pose, dtype=np.float64)
+    device = module_device(field)
     dirs = torch.as_tensor(camera_directions(np.asarray(K, dtype=np.float64), width, height) @ pose[:3, :3].T, dtype=torch.float32)
-    origin = torch.as_tensor(pose[:3, 3], dtype=torch.float32)
+    origin = torch.as_tensor(pose[:3, 3], dtype=torch.float32, device=device)
     rgb, depth, plane = [], [], []
     for s in range(0, len(dirs), chunk):
-        d = dirs[s : s + chunk]
-        z = depth_guided_samples(len(d), near, far, n_samples, perturb=False)
+        d = dirs[s : s + chunk].to(device)
+        z = depth_guided_samples(len(d), near, far, n_samples, perturb=False).to(device)
         out = render_rays(field, origin.expand(len(d), 3), d, z)
-        rgb.append(out["rgb"])
-        depth.append(out["depth"])
-        plane.append(torch.where(out["acc"] > 0.5, out["plane_probs"].argmax(-1), -1))
+        rgb.append(out["rgb"].cpu())
+        depth.append(out["depth"].cpu())
+        plane.append(torch.where(out["acc"] > 0.5, out["plane_probs"].argmax(-1), -1).cpu())
     return {
         "rgb": torch.cat(rgb).reshape(height, width, 3).clamp(0, 1).numpy(),
         "depth": torch.cat(depth).reshape(height, width).numpy(),
