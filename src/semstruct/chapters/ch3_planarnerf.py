@@ -142,6 +142,9 @@ def online_settings(params: Ch3PlanarnerfParams, labels: Literal["supervised", "
 class AblationSweep:
     """§3.4.4's ablations: mean metrics over a fixed set of rooms, each distinct setting run once.
 
+    The runs of one call are independent per-scene optimisations, dealt over the ``torchrun``
+    ranks under ``semstruct train`` (:func:`~semstruct.nn.scene_spread.spread`).
+
     ``threshold`` is the Prec/Recall distance (m) and ``mesh_resolution`` the marching-cubes
     samples of :func:`~semstruct.methods.planarnerf.runs.run_and_score`. The per-room rows of
     every swept value stay in ``per_room[(parameter, value)]`` (one row per room), for the
@@ -160,15 +163,24 @@ class AblationSweep:
         from semstruct.data.synth.plane_fragments import fragment_views
         from semstruct.methods.planarnerf.runs import run_and_score
 
+        from semstruct.nn.scene_spread import spread
+
+        values = list(values)
+        settings = {value: make(value) for value in values}
+        todo = list({repr(s): s for s in settings.values() if repr(s) not in self.scores}.items())
+        runs = [(key, s, k) for key, s in todo for k in range(len(self.rooms))]
+
+        def score(run: tuple[str, OnlineSettings, int]) -> dict[str, float]:
+            _, s, k = run
+            room = self.rooms[k]
+            return run_and_score(fragment_views(room), s, room=room, threshold=self.threshold, mesh_resolution=self.mesh_resolution).row()
+
+        rows = spread(score, runs)  # every run on its own: dealt over the torchrun ranks when there are several
+        for key, _ in todo:
+            self.scores[key] = pd.DataFrame([row for (k, _, _), row in zip(runs, rows) if k == key])
         out_rows = []
         for value in values:
-            settings = make(value)
-            key = repr(settings)
-            if key not in self.scores:
-                self.scores[key] = pd.DataFrame([
-                    run_and_score(fragment_views(r), settings, room=r, threshold=self.threshold, mesh_resolution=self.mesh_resolution).row()
-                    for r in self.rooms
-                ])
+            key = repr(settings[value])
             self.per_room[(parameter, value)] = self.scores[key]
             out_rows.append({parameter: value, **self.scores[key].mean().to_dict()})
         return pd.DataFrame(out_rows)
