@@ -20,7 +20,7 @@ def test_plan_times_each_probed_training_per_process_count(repo):
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stdout.splitlines() if "steps ×" in line]
     assert [line.split()[0] for line in lines] == [
-        "ch2_uniplane", *["ch3_planarnerf"] * 3, "ch4_orientdream", "ch4_orientdream", "ch5_ea3d", "ch5_ea3d", "ch6_cuts", "ch7_omniplane",
+        "ch2_uniplane", *["ch3_planarnerf"] * 3, *["ch4_orientdream"] * 3, "ch5_ea3d", "ch5_ea3d", "ch6_cuts", "ch7_omniplane",
     ]
     # the smoke profile's Ch. 3 runs: 4 runs × (5 first-frame + 9 frames × 2) iterations
     assert re.search(r"ch3_planarnerf +Tables 3.1-3.2: .*: 92 steps ×", result.stdout)
@@ -30,7 +30,9 @@ def test_plan_times_each_probed_training_per_process_count(repo):
         scale = {"s": 1, "min": 60, "h": 3600}
         one, two = (float(x) * scale[unit] for x, unit in re.findall(r"proc (\d+\.\d) (s|min|h)", line))
         assert one > 0 and abs(two - one / 2) <= 0.1 + 0.05 * one, line  # ideal DDP scaling of the same step time
-    assert "not probed: Ch. 4's per-scene text-to-3D optimisations" in result.stdout
+    assert "not probed: Ch. 4's evaluators" in result.stdout
+    # Ch. 4's text-to-3D at smoke: (3 SDS scenes × sds_iterations + decoupled evaluations × NeRF steps) per prompt
+    assert re.search(r"ch4_orientdream +text-to-3D: \d+ prompts × 4 methods \(SDS steps\): \d+ steps ×", result.stdout)
 
 
 def test_gpu_check_needs_cuda(repo):

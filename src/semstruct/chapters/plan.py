@@ -14,8 +14,8 @@ Probed: Chapter 2's four networks (one generated room at the profile's image and
 size; the full UniPlane's step stands for each), Chapter 3's online runs (mapping
 iterations at the profile's rays and samples), Chapter 4's base model and its fine-tunes
 (Eq. (4.5)), Chapter 5's part segmenter and per-scene NeRF fits, Chapter 6's Table 6.1
-rows (R3D-18, cross-entropy; a contrastive row costs about two such passes per step) and
-§7.1's query networks. Not probed: Chapter 4's per-scene text-to-3D optimisations and its
+rows (R3D-18, cross-entropy; a contrastive row costs about two such passes per step),
+§7.1's query networks and Chapter 4's per-scene text-to-3D fields. Not probed: Chapter 4's
 evaluators, Chapter 5's DMTet distillation and edits, and §7.2 (no training).
 """
 
@@ -51,6 +51,9 @@ class TrainingProbe:
         the probe's losses, step by step.
     device : str
         where the trained parameters were after the probe.
+    falls : bool
+        whether the GPU check expects :attr:`losses` to fall over the probe's steps (not
+        for a quantity that is not minimised, such as an SDS gradient norm).
     """
 
     chapter: str
@@ -60,6 +63,7 @@ class TrainingProbe:
     peak_memory_mb: float
     losses: tuple[float, ...]
     device: str
+    falls: bool = True
 
     def estimate_s(self, nproc: int = 1) -> float:
         """Estimated seconds for all :attr:`steps` over ``nproc`` processes (ideal scaling)."""
@@ -111,7 +115,29 @@ def _diffusion_probes(params: Any, runtime: Any, steps: int) -> list[TrainingPro
     # A fine-tune runs the same UNet with a frozen text encoder: about the base step's cost.
     tunes = TrainingProbe("ch4_orientdream", f"{len(ENCODINGS)} fine-tunes", finetune_steps * len(ENCODINGS), seconds, memory,
                           tuple(history.loss), device)
-    return [base, tunes]
+    return [base, tunes, _text_to_3d_probe(params, unet.eval(), text, steps)]
+
+
+def _text_to_3d_probe(params: Any, unet: Any, text: Any, steps: int) -> TrainingProbe:
+    """Ch. 4's per-scene text-to-3D: SDS steps of a radiance field under the profile's UNet (Tables 4.1-4.3).
+
+    Every SDS scene (DreamFusion, MVDream-style, OrientDream-SDS) takes ``sds_iterations``
+    such steps; a decoupled scene's ``decoupled_iterations`` diffusion evaluations of
+    ``nerf_steps_per_eval`` updates cost about as many renders, counted as steps.
+    """
+    from semstruct.chapters.ch4_orientdream import sds_settings
+    from semstruct.methods.orientdream.text_to_3d import CameraRanges, optimize_sds, text_guidance
+    from semstruct.nn.object_field import ObjectField
+
+    field = ObjectField()
+    guidance = text_guidance(unet, text, "a red object", params.sds_guidance)
+    log = optimize_sds(field, guidance, CameraRanges(), replace(sds_settings(params), iterations=steps), progress=False)
+    seconds = float(np.median(log.seconds.iloc[1:])) if steps > 1 else float(log.seconds.iloc[0])
+    device = str(next(unet.parameters()).device)
+    per_prompt = 3 * params.sds_iterations + params.decoupled_iterations * params.nerf_steps_per_eval
+    # the surrogate loss of SDS is not a quantity that falls; its gradient norm is what the check reads
+    return TrainingProbe("ch4_orientdream", f"text-to-3D: {params.t3d_prompts} prompts × 4 methods (SDS steps)",
+                         per_prompt * params.t3d_prompts, seconds, _peak_memory_mb(device), tuple(log.grad_norm), device, falls=False)
 
 
 def _cut_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
@@ -290,8 +316,7 @@ PROBED: dict[str, Callable[[Any, Any, int], list[TrainingProbe]]] = {
 }
 """The chapters whose trainings :func:`probe_trainings` measures."""
 
-NOT_PROBED = ("Ch. 4's per-scene text-to-3D optimisations and evaluators, Ch. 5's DMTet distillation, CLIP and edits, "
-              "§7.2 (no training)")
+NOT_PROBED = "Ch. 4's evaluators, Ch. 5's DMTet distillation, CLIP and edits, §7.2 (no training)"
 """What the probes leave out, for the plan's last line."""
 
 
@@ -309,8 +334,8 @@ def probe_trainings(chapter: str, params: Any, runtime: Any, *, steps: int = 4, 
     steps : int, optional
         steps per probe (≥ 2: the first is warm-up).
     check : bool, optional
-        the GPU check: raise unless the losses are finite and the last is below the
-        first, and the parameters are on ``runtime.device``.
+        the GPU check: raise unless the losses are finite and (where the probe minimises
+        them) the last is below the first, and the parameters are on ``runtime.device``.
 
     Returns
     -------
@@ -326,6 +351,6 @@ def probe_trainings(chapter: str, params: Any, runtime: Any, *, steps: int = 4, 
     if check:
         for p in probes:
             assert all(math.isfinite(x) for x in p.losses), f"{p.chapter} {p.training}: non-finite loss {p.losses}"
-            assert p.losses[-1] < p.losses[0], f"{p.chapter} {p.training}: loss did not fall {p.losses}"
+            assert not p.falls or p.losses[-1] < p.losses[0], f"{p.chapter} {p.training}: loss did not fall {p.losses}"
             assert p.device.split(":")[0] == runtime.device_type, f"{p.chapter} {p.training}: parameters on {p.device}"
     return probes
