@@ -7,6 +7,7 @@ import pytest
 import torch
 from ledger import check_ledger
 from scipy.stats import sem
+from scipy.stats import t as t_dist
 
 from semstruct.data.formats.planarrecon_gt import read_planarrecon_annotation
 from semstruct.data.formats.scannet import read_scannet_scene
@@ -38,18 +39,38 @@ def test_tables_cover_every_row_on_both_sets(out):
 
 def test_claims_are_decided_from_the_tables(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
-    assert {"fscore_vs_planarrecon", "segmentation_vs_planarrecon", "uniplane_best_fscore", "std_helps_both", "std_helps_uniplane_more", "query_tracking_beats_heuristic", "tracking_recall_gain_larger"} <= set(claims)
+    assert {
+        "fscore_vs_planarrecon", "comp_acc_vs_planarrecon", "segmentation_vs_planarrecon", "ri_vs_planarrecon", "uniplane_best_fscore",
+        "memory_highest", "time_per_keyframe", "fewer_parameters_than_planarrecon", "fig2_4_normal_errors", "fig2_4_more_planes", "std_helps_both",
+        "std_helps_uniplane_more", "query_tracking_beats_heuristic", "tracking_recall_gain_larger", "rendering_loss_fits_images",
+    } == set(claims)
     summary = pd.read_csv(out / "tables" / "all_metrics.csv", index_col=[0, 1])
     for s in ("A", "B"):
         measured = claims["fscore_vs_planarrecon"]["measured"][f"set {s}"]
         assert measured["UniPlane"] == pytest.approx(summary.loc[(s, "UniPlane"), "fscore"], abs=1e-3)
-    # the tracking verdict, recomputed from the per-room results: paired F1 gain beyond 1.96 standard errors
-    rooms = pd.read_csv(out / "plots" / "per_room_results.csv").pivot_table(index=["set", "room"], columns="method", values="fscore")
+    # the tracking verdict, recomputed from the per-room results: paired F1 gain beyond its 95 % Student-t margin,
+    # or untested when neither tracking gave a plane anywhere (two empty reconstructions have nothing to compare)
+    per_room = pd.read_csv(out / "plots" / "per_room_results.csv")
+    rooms = per_room.pivot_table(index=["set", "room"], columns="method", values="fscore")
     gain = rooms["UniPlane"] - rooms["UniPlane w/ heuristic tracking"]
-    margin = 1.96 * sem(gain) if len(gain) > 1 else float("inf")
-    expected = "reproduced" if gain.mean() > margin else "contradicted" if gain.mean() < -margin else "inconclusive"
-    assert claims["query_tracking_beats_heuristic"]["verdict"] == expected
-    assert f"{gain.mean():+.3f}" in claims["query_tracking_beats_heuristic"]["measured"]["effect"]
+    planes = per_room.groupby("method").planes.sum()
+    tracking = claims["query_tracking_beats_heuristic"]
+    if planes["UniPlane"] == 0 and planes["UniPlane w/ heuristic tracking"] == 0:
+        assert tracking["reproduced"] is None and tracking["verdict"] == "inconclusive"
+    else:
+        margin = t_dist.ppf(0.975, len(gain) - 1) * sem(gain) if len(gain) > 1 else float("inf")
+        expected = "reproduced" if gain.mean() > margin else "contradicted" if gain.mean() < -margin else "inconclusive"
+        assert tracking["verdict"] == expected
+        assert f"{gain.mean():+.3f}" in tracking["measured"]["effect"]
+    # a claim whose table gives the effect in these units records whether these rooms could detect it
+    sizing = claims["fscore_vs_planarrecon"]["sizing"]
+    assert sizing["set A"]["paper_effect"] == pytest.approx(0.046) and sizing["set B"]["paper_effect"] == pytest.approx(0.040)
+    # the rendering loss is scored on keyframes the charts were not fitted to
+    textured = pd.read_csv(out / "tables" / "textured_planes.csv") if (out / "tables" / "textured_planes.csv").exists() else None
+    if textured is not None and len(textured):
+        assert (textured["held-out keyframes"] > 0).all()
+    if claims["rendering_loss_fits_images"]["reproduced"] is not None:
+        assert "held-out" in claims["rendering_loss_fits_images"]["note"]
 
 
 def test_figures_models_and_export(out):
