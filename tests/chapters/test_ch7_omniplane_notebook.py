@@ -21,7 +21,7 @@ def out(smoke_repo):
 
 def test_claims_cover_every_setup_and_are_decided_by_code(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
-    assert set(claims) == {"single_view_iou", "sparse_2_views_pr", "sparse_5_views_pr", "video_chamfer"}
+    assert set(claims) == {"single_view_iou", "sparse_2_views_pr", "sparse_5_views_pr", "video_chamfer", "video_precision_recall", "all_setups"}
     # a verdict never goes against the sign of the measured difference of means
     iou = claims["single_view_iou"]["measured"]
     if claims["single_view_iou"]["verdict"] == "reproduced":
@@ -30,6 +30,9 @@ def test_claims_cover_every_setup_and_are_decided_by_code(out):
     if claims["video_chamfer"]["verdict"] == "reproduced":
         assert chamfer["OminiPlane"] < chamfer["sequential RANSAC"]
     assert all("unavailable" in c["note"] for c in claims.values())
+    # Table 7.1's differences are carried so the ledger says whether the test rooms could detect them
+    assert claims["video_chamfer"]["sizing"][""]["paper_effect"] == pytest.approx(-0.13)
+    assert claims["single_view_iou"]["sizing"][""]["units"] == json.loads((out / "run.json").read_text())["params"]["n_test_scenes"]
 
 
 def test_tables_figures_metrics(out):
