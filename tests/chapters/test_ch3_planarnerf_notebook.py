@@ -46,7 +46,16 @@ def test_ablation_tables_follow_the_smoke_grid(out):
 
 def test_claims_are_decided_from_the_tables(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
-    assert {"ss_beats_baselines", "s_beats_ss", "blocking_lowers_geometry_error"} <= set(claims)
+    assert {
+        "ss_beats_baselines", "planarrecon_best_baseline", "ss_best_every_geometry_metric", "s_best_segmentation", "ss_segmentation_ri_sc", "s_beats_ss", "ss_memory_lowest",
+        "ss_time_vs_baselines", "time_split", "points_to_plane_best", "tau_dist_best", "psi_best", "fig3_6_samples_tradeoff",
+        "fig3_8_fitter_choice", "blocking_lowers_geometry_error", "fig3_7_without_annotations",
+    } == set(claims)
+    # an ablation on one room has no spread: undecided, never decided by the sign of one difference
+    for name in ("tau_dist_best", "psi_best", "fig3_8_fitter_choice"):
+        if claims[name]["measured"].get("rooms") == 1:
+            assert claims[name]["verdict"] == "inconclusive", name
+    assert claims["fig3_7_without_annotations"]["reproduced"] is None
     blocking = pd.read_csv(out / "tables" / "fig3_9_blocking.csv", index_col=0)
     error = (blocking.acc + blocking.comp).to_dict()
     measured = claims["blocking_lowers_geometry_error"]["measured"]["acc + comp (m)"]
