@@ -253,7 +253,7 @@ profiles:
 ch2_uniplane:
   seed: 0
   n_train_rooms: 24
-  n_val_rooms: 8
+  n_val_rooms: 12
   max_fragments: 4
   width: 80
   height: 60
@@ -449,7 +449,7 @@ ch7_wireframes:
 ch7_omniplane:
   seed: 0
   n_train_scenes: 32
-  n_test_scenes: 6
+  n_test_scenes: 24
   frames_per_scene: 80
   width: 160
   height: 120

@@ -29,7 +29,7 @@ class Ch2UniplaneParams(ChapterParams):
     """Chapter 2: UniPlane against PlanarRecon-style, volume + Seq-RANSAC and depth + PEAC baselines."""
 
     n_train_rooms: int = Field(24, ge=1, description="rooms whose fragments train the four networks")
-    n_val_rooms: int = Field(8, ge=1, description="rooms in each of the two validation sets")
+    n_val_rooms: int = Field(12, ge=1, description="rooms in each of the two validation sets")
     max_fragments: int = Field(4, ge=1, description="9-keyframe fragments kept per room (in walk order)")
     width: int = Field(80, ge=16, le=1280, description="image width in pixels (ScanNet: 640)")
     height: int = Field(60, ge=12, le=960, description="image height in pixels (ScanNet: 480)")

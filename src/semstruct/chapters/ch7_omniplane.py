@@ -38,7 +38,7 @@ class Ch7OminiplaneParams(ChapterParams):
     """§7.1: OminiPlane on procedural rooms: single view, sparse views, monocular video."""
 
     n_train_scenes: int = Field(32, ge=1, description="rooms whose views train the detection queries")
-    n_test_scenes: int = Field(6, ge=1, description="held-out rooms every setup is evaluated on")
+    n_test_scenes: int = Field(24, ge=1, description="held-out rooms every setup is evaluated on")
     frames_per_scene: int = Field(80, ge=10, description="frames of each walkthrough")
     width: int = Field(160, ge=32, le=1920, description="rendered width in pixels (ScanNet: 640)")
     height: int = Field(120, ge=24, le=1440, description="rendered height in pixels (ScanNet: 480)")
