@@ -143,3 +143,9 @@ def test_overview_adds_up_times_and_verdicts_against_the_budgets(tmp_path):
     assert "| ch2_uniplane | not run |" in text
     assert "| **all** | | | | | **2** | **1** | **1** |" in text
     assert f"smoke: 2 chapters in {(12.3 + slow) / 60:.1f} min (budget 10 min: within)" in text
+
+
+def test_a_comparison_without_spread_is_not_called_decidable():
+    flat = paired([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], "higher")
+    c = Claim.from_comparison("z", "r", "c", "p", flat, "n", paper_effect=0.1)
+    assert c.verdict == "inconclusive" and c.sizing[""]["decidable"] is False and c.sizing[""]["units_needed"] is None

@@ -166,12 +166,15 @@ def _size(comparison: Comparison, paper_effect: float) -> dict[str, Any]:
     paper_effect = float(paper_effect)
     if not math.isfinite(paper_effect):
         raise ValueError(f"paper_effect must be finite, got {paper_effect!r}")
+    # a spread of exactly 0 (every unit's difference the same, e.g. both sides 0 everywhere) measures no noise at all:
+    # it says nothing about what the sample could have detected
+    spread = comparison.margin > 0
     return {
         "paper_effect": round(paper_effect, 4),
         "detectable": round(comparison.margin, 4) if math.isfinite(comparison.margin) else math.inf,
-        "decidable": bool(abs(paper_effect) > comparison.margin),
+        "decidable": bool(spread and abs(paper_effect) > comparison.margin),
         "units": comparison.n,
-        "units_needed": comparison.units_for(paper_effect),
+        "units_needed": comparison.units_for(paper_effect) if spread else None,
     }
 
 

@@ -48,7 +48,7 @@ def _sizing_text(claim: Claim) -> str:
         if size["decidable"]:
             notes.append(f"{label}paper's effect {size['paper_effect']:+.3g} exceeds the detectable {detectable:.3g}")
         elif size["units_needed"] is None:
-            notes.append(f"{label}no spread measured ({size['units']} unit)")
+            notes.append(f"{label}no spread measured ({size['units']} units)")
         else:
             notes.append(f"{label}paper's effect {size['paper_effect']:+.3g} is below the detectable {detectable:.3g}; "
                          f"about {size['units_needed']} units (now {size['units']}) would decide it")
