@@ -43,7 +43,7 @@ test-kernels: venv
 
 ## JupyterLab with the project's kernel (the venv's python3).
 lab: venv
-	jupyter lab notebooks/
+	SEMSTRUCT_THREADS=auto jupyter lab notebooks/
 
 ## Speed and accuracy benchmarks against the peer implementations.
 bench: venv

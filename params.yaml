@@ -5,12 +5,13 @@
 profile: default
 
 # Where every training and inference loop runs: device auto | cpu | cuda | cuda:N, precision
-# 32 | bf16-mixed | 16-mixed (CUDA), torch threads (0: torch's default), and the least seconds
+# 32 | bf16-mixed | 16-mixed (CUDA), torch threads (auto: the usable cores shared among the
+# semstruct jobs running at once; 0: torch's default; or a fixed count), and the least seconds
 # between two checkpoints of a running training (reports/<chapter>/checkpoints).
 runtime:
   device: auto
   precision: 32
-  threads: 0
+  threads: auto
   checkpoint_every_s: 120
 
 profiles:

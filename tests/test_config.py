@@ -92,7 +92,7 @@ def test_runtime_defaults_resolve_on_this_machine(raw):
     from semstruct.config import runtime_params
 
     values = runtime_params(raw, "default")
-    assert values == {"device": "cuda" if torch.cuda.is_available() else "cpu", "precision": "32", "threads": 0,
+    assert values == {"device": "cuda" if torch.cuda.is_available() else "cpu", "precision": "32", "threads": "auto",
                       "checkpoint_every_s": 120.0}
     assert runtime_params(raw, "paper")["precision"] == "bf16-mixed"
 
@@ -102,7 +102,9 @@ def test_runtime_defaults_resolve_on_this_machine(raw):
     [
         (lambda r: r["runtime"].update(device="gpu"), "runtime.device = 'gpu': String should match pattern"),
         (lambda r: r["runtime"].update(precision=8), "runtime.precision = 8: Value error, must be one of 32, bf16-mixed, 16-mixed"),
-        (lambda r: r["runtime"].update(threads=-1), "runtime.threads = -1: Input should be greater than or equal to 0"),
+        (lambda r: r["runtime"].update(threads=-1), "runtime.threads = -1: Value error, must be 'auto'"),
+        (lambda r: r["runtime"].update(threads="many"), "runtime.threads = 'many': Value error, must be 'auto' (a share of the cores"),
+        (lambda r: r["profiles"]["paper"]["runtime"].update(threads=1.5), "profiles.paper.runtime.threads = 1.5: Value error, must be 'auto'"),
         (lambda r: r["runtime"].update(gpus=2), "runtime.gpus = 2: unknown key; allowed keys: checkpoint_every_s, device, precision, threads"),
         (lambda r: r["profiles"]["paper"]["runtime"].update(device="tpu"), "profiles.paper.runtime.device = 'tpu'"),
     ],

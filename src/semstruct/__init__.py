@@ -7,3 +7,13 @@ generators) → ``nn`` → ``metrics`` → ``stats`` → ``viz`` → ``methods``
 """
 
 __version__ = "0.1.0"
+
+# A notebook kernel started by `semstruct run` (or `make lab`) carries SEMSTRUCT_THREADS: it
+# follows the thread policy from its first import of the package (semstruct.core.threads).
+import os as _os
+
+if _os.environ.get("SEMSTRUCT_THREADS"):
+    from semstruct.core.runtime import install_from_environment as _install
+
+    _install()
+del _os

@@ -15,6 +15,11 @@
     semstruct planes SCENE [--format F] [--method M] [--frames START:STOP:STEP] [--track] [--out DIR]
                                                          planes of a real RGB-D sequence (Ch. 2, 3, §7.1)
 
+Threads: every command that computes (``cuts``, ``planes``, ``plan`` and the
+notebook kernels ``run`` and ``train`` start) counts as one semstruct job and, under
+``runtime.threads: auto`` (``SEMSTRUCT_THREADS`` for the tools), uses ``max(1, C // N)``
+torch threads with N jobs running on C usable cores (:mod:`semstruct.core.threads`).
+
 Every input and output path and every value is checked before the work starts; outputs
 are written under temporary names and renamed at the end, so a failed command leaves
 nothing behind. ``synth room --out`` must be a new or empty folder. ``cuts`` refuses to
@@ -92,7 +97,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     runtime = Runtime(device=values["device"], precision=values["precision"], threads=values["threads"])
     os.environ.update(environment(runtime.device, runtime.precision, runtime.threads, None))
     os.environ.pop("SEMSTRUCT_CHECKPOINTS", None)
-    runtime.apply_threads()
+    runtime.apply_threads(register=True)
     print(f"profile {profile}: {runtime.device}, precision {runtime.precision}, {args.steps} steps per training")
     total = {n: 0.0 for n in args.nproc}
     for chapter, probe in PROBED.items():
@@ -404,11 +409,30 @@ def _attach_negative_values(parser: argparse.ArgumentParser, argv: list[str]) ->
     return joined
 
 
+_COMPUTING = ("cuts", "planes")
+"""The commands that compute in this process (``run`` and ``train`` start kernels that follow the policy themselves; ``plan`` reads params.yaml's)."""
+
+
+def _follow_thread_policy() -> None:
+    """Register this command as a semstruct job and use its share of the cores (``SEMSTRUCT_THREADS``, default ``auto``)."""
+    import os
+
+    from semstruct.core.threads import install
+
+    value = os.environ.get("SEMSTRUCT_THREADS") or "auto"
+    try:
+        install(value, register=True)
+    except ValueError as err:
+        raise UsageError("SEMSTRUCT_THREADS", value, str(err)) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; a user error is printed as one line and exits 2 (``--debug``: its traceback)."""
     parser = build_parser()
     args = parser.parse_args(_attach_negative_values(parser, sys.argv[1:] if argv is None else argv))
     try:
+        if args.command in _COMPUTING:
+            _follow_thread_policy()
         return args.func(args)
     except (UsageError, ParamsError, OSError, ValueError) as err:
         if args.debug:

@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from semstruct.chapters import CHAPTERS
 from semstruct.core.runtime import DEVICE_PATTERN, PRECISIONS, RuntimeUnavailable, resolve_device
 from semstruct.core.text import read_utf8
+from semstruct.core.threads import AUTO, parse_threads
 
 PROFILES = ("smoke", "default", "paper")
 RUNTIME = "runtime"
@@ -31,15 +32,16 @@ class RuntimeParams(BaseModel):
 
     ``device``: ``auto`` (CUDA when present), ``cpu``, ``cuda`` or ``cuda:N``;
     ``precision``: ``32``, ``bf16-mixed`` or ``16-mixed`` (CUDA only); ``threads``: torch
-    intra-op threads, 0 for torch's default; ``checkpoint_every_s``: the least time between
-    two checkpoints of a running training.
+    intra-op threads, ``auto`` (each of N semstruct jobs running at once on C usable cores
+    uses ``max(1, C // N)``, :mod:`semstruct.core.threads`), 0 for torch's default or a fixed
+    count; ``checkpoint_every_s``: the least time between two checkpoints of a running training.
     """
 
     model_config = ConfigDict(extra="forbid")
 
     device: str = Field("auto", pattern=DEVICE_PATTERN.pattern)
     precision: str = "32"
-    threads: int = Field(0, ge=0)
+    threads: int | str = AUTO
     checkpoint_every_s: float = Field(120.0, ge=0)
 
     @field_validator("precision", mode="before")
@@ -50,6 +52,11 @@ class RuntimeParams(BaseModel):
         if text not in PRECISIONS:
             raise ValueError(f"must be one of {', '.join(PRECISIONS)}")
         return text
+
+    @field_validator("threads", mode="before")
+    @classmethod
+    def _thread_setting(cls, value: Any) -> int | str:
+        return parse_threads(value)
 
 
 class ParamsError(ValueError):

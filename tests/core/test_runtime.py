@@ -1,21 +1,48 @@
 """Tests of semstruct.core.runtime and semstruct.core.source_digest."""
 
+import os
+import subprocess
+import sys
+
 import pytest
 import torch
 
+from semstruct.core import threads as thread_policy
 from semstruct.core import source_digest
 from semstruct.core.runtime import Runtime, RuntimeUnavailable, current, environment, resolve_device
 
 
 def test_environment_round_trips_through_current(monkeypatch, tmp_path):
+    monkeypatch.setenv(thread_policy.JOBS_DIR_ENV, str(tmp_path / "jobs"))
     for name, value in environment("cpu", "bf16-mixed", 1, tmp_path, 5.0).items():
         monkeypatch.setenv(name, value)
     threads = torch.get_num_threads()
     try:
         runtime = current()
+        assert torch.get_num_threads() == 1
+        assert thread_policy.JobRegistry().live() == {os.getpid()}  # SEMSTRUCT_JOB=1: a job for the others
     finally:
+        thread_policy.uninstall()
         torch.set_num_threads(threads)
     assert runtime == Runtime(device="cpu", precision="bf16-mixed", threads=1, checkpoints=tmp_path, checkpoint_every_s=5.0)
+
+
+def test_auto_threads_start_the_kernel_at_its_share(monkeypatch, tmp_path):
+    monkeypatch.setenv(thread_policy.JOBS_DIR_ENV, str(tmp_path / "jobs"))
+    monkeypatch.setattr(thread_policy, "usable_cores", lambda: 4)
+    monkeypatch.setattr("semstruct.core.runtime.usable_cores", lambda: 4)
+    env = environment("cpu", "32", "auto", None)
+    assert env["SEMSTRUCT_THREADS"] == "auto" and env["SEMSTRUCT_JOB"] == "1" and env["OMP_NUM_THREADS"] == "4"
+    other = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        thread_policy.JobRegistry().register(other.pid)  # another job runs: the kernel will be the second
+        assert environment("cpu", "32", "auto", None)["OMP_NUM_THREADS"] == "2"
+    finally:
+        other.stdin.close()
+        other.wait()
+    assert "OMP_NUM_THREADS" not in environment("cpu", "32", 0, None)
+    with pytest.raises(RuntimeUnavailable, match="threads 'lots': must be 'auto'"):
+        Runtime(threads="lots")
 
 
 def test_autocast_follows_the_precision():

@@ -27,6 +27,8 @@ from typing import IO, Any
 
 from tqdm.std import tqdm as _std_tqdm
 
+from semstruct.core.threads import refresh as refresh_threads
+
 __all__ = ["MODE_ENV", "TERMINAL_ENV", "progress_mode", "terminal_env", "tqdm", "trange"]
 
 MODE_ENV = "SEMSTRUCT_PROGRESS"
@@ -130,7 +132,9 @@ class FinalLineBar(_std_tqdm):
             the items of the wrapped iterable.
         """
         if self.disable:
-            yield from self.iterable
+            for item in self.iterable:
+                yield item
+                refresh_threads()
             return
         try:
             for item in self.iterable:
@@ -152,6 +156,7 @@ class FinalLineBar(_std_tqdm):
         bool or None
             as ``tqdm.tqdm.update``.
         """
+        refresh_threads()  # a loop's cheap point on the main thread: the thread policy's share may change
         if self._live is not None:
             self._live.update(n)
         return super().update(n)

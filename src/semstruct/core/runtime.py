@@ -5,7 +5,11 @@ values to the notebook's kernel as environment variables (:func:`environment`), 
 training and inference loop of every chapter reads the same choice through
 :func:`current` without a parameter of its own. A notebook opened in JupyterLab without
 them runs on ``auto`` (CUDA when there is one), full precision, torch's own thread count
-and no checkpoint store.
+(unless ``SEMSTRUCT_THREADS`` is set, as ``make lab`` does) and no checkpoint store.
+
+Threads: ``auto`` shares the usable cores among the semstruct jobs running at once
+(:mod:`semstruct.core.threads`); a kernel started by ``semstruct run`` installs that policy
+when it first imports ``semstruct`` and registers itself as a job (``SEMSTRUCT_JOB=1``).
 
 Precision names follow Lightning's: ``32`` (float32), ``bf16-mixed`` (autocast to
 bfloat16, float32 weights) and ``16-mixed`` (autocast to float16 with a gradient scaler,
@@ -20,12 +24,15 @@ from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
+from semstruct.core.threads import AUTO, JobRegistry, install, parse_threads, share, usable_cores
+
 __all__ = [
     "PRECISIONS",
     "Runtime",
     "RuntimeUnavailable",
     "current",
     "environment",
+    "install_from_environment",
     "resolve_device",
 ]
 
@@ -35,6 +42,7 @@ _ENV = {
     "device": "SEMSTRUCT_DEVICE",
     "precision": "SEMSTRUCT_PRECISION",
     "threads": "SEMSTRUCT_THREADS",
+    "job": "SEMSTRUCT_JOB",
     "checkpoints": "SEMSTRUCT_CHECKPOINTS",
     "checkpoint_every_s": "SEMSTRUCT_CHECKPOINT_EVERY_S",
 }
@@ -90,8 +98,9 @@ class Runtime:
         a torch device string (``cpu``, ``cuda``, ``cuda:N``), already resolved.
     precision : str
         one of :data:`PRECISIONS`.
-    threads : int
-        torch intra-op threads; 0 keeps torch's default.
+    threads : int or str
+        torch intra-op threads: ``"auto"`` (a share of the usable cores per concurrent
+        semstruct job, :mod:`semstruct.core.threads`), 0 (torch's default) or a fixed count.
     checkpoints : Path or None
         the folder trainings write their checkpoints to and reuse finished ones from;
         None: no checkpoints, every training runs from the start.
@@ -102,7 +111,7 @@ class Runtime:
 
     device: str = "cpu"
     precision: str = "32"
-    threads: int = 0
+    threads: int | str = 0
     checkpoints: Path | None = None
     checkpoint_every_s: float = 120.0
 
@@ -111,8 +120,10 @@ class Runtime:
             raise RuntimeUnavailable(f"precision {self.precision!r}: allowed {', '.join(PRECISIONS)}")
         if self.precision == "16-mixed" and not self.device.startswith("cuda"):
             raise RuntimeUnavailable("precision '16-mixed' needs a CUDA device (float16 autocast is a GPU path); use bf16-mixed or 32")
-        if self.threads < 0:
-            raise RuntimeUnavailable(f"threads {self.threads}: must be 0 (torch's default) or a positive count")
+        try:
+            object.__setattr__(self, "threads", parse_threads(self.threads))
+        except ValueError as err:
+            raise RuntimeUnavailable(f"threads {self.threads!r}: {err}") from None
 
     @property
     def device_type(self) -> str:
@@ -128,21 +139,31 @@ class Runtime:
         dtype = torch.bfloat16 if self.precision == "bf16-mixed" else torch.float16
         return torch.autocast(self.device_type, dtype=dtype)
 
-    def apply_threads(self) -> None:
-        """Set torch's intra-op thread count when :attr:`threads` is positive."""
-        if self.threads:
-            import torch
+    def apply_threads(self, *, register: bool = False) -> int:
+        """Install :attr:`threads` as this process's thread policy and apply it (:func:`semstruct.core.threads.install`).
 
-            torch.set_num_threads(self.threads)
+        Parameters
+        ----------
+        register : bool, optional
+            count this process as a job for the other semstruct jobs' ``auto`` policies.
+
+        Returns
+        -------
+        int
+            torch's intra-op thread count afterwards.
+        """
+        return install(self.threads, register=register).apply()
 
 
 def environment(
-    device: str, precision: str, threads: int, checkpoints: str | Path | None, checkpoint_every_s: float = 120.0
+    device: str, precision: str, threads: int | str, checkpoints: str | Path | None, checkpoint_every_s: float = 120.0
 ) -> dict[str, str]:
     """The environment variables that carry a runtime choice into a notebook kernel.
 
-    ``OMP_NUM_THREADS`` is set too when ``threads`` is positive, so that the kernel's
-    OpenMP pool starts at that size.
+    ``OMP_NUM_THREADS`` is set too, so that the kernel's OpenMP and BLAS pools start at the
+    right size: ``threads`` when positive, for ``auto`` the share of the cores the kernel
+    will have beside the jobs running now (the kernel re-evaluates it as jobs come and go).
+    ``SEMSTRUCT_JOB=1`` makes the kernel register as a job.
 
     Returns
     -------
@@ -152,12 +173,15 @@ def environment(
     env = {
         _ENV["device"]: str(device),
         _ENV["precision"]: str(precision),
-        _ENV["threads"]: str(int(threads)),
+        _ENV["threads"]: str(threads),
+        _ENV["job"]: "1",
         _ENV["checkpoint_every_s"]: repr(float(checkpoint_every_s)),
     }
     if checkpoints is not None:
         env[_ENV["checkpoints"]] = str(checkpoints)
-    if threads:
+    if threads == AUTO:
+        env["OMP_NUM_THREADS"] = str(share(usable_cores(), len(JobRegistry().live() - {os.getpid()}) + 1))
+    elif threads:
         env["OMP_NUM_THREADS"] = str(int(threads))
     return env
 
@@ -170,14 +194,24 @@ def current() -> Runtime:
     RuntimeUnavailable
         when the environment names a device or precision this machine lacks.
     """
-    threads = os.environ.get(_ENV["threads"], "0")
     checkpoints = os.environ.get(_ENV["checkpoints"])
     runtime = Runtime(
         device=resolve_device(os.environ.get(_ENV["device"], "auto")),
         precision=os.environ.get(_ENV["precision"], "32"),
-        threads=int(threads) if threads.isdigit() else 0,
+        threads=os.environ.get(_ENV["threads"], "0"),
         checkpoints=Path(checkpoints) if checkpoints else None,
         checkpoint_every_s=float(os.environ.get(_ENV["checkpoint_every_s"], "120")),
     )
-    runtime.apply_threads()
+    runtime.apply_threads(register=os.environ.get(_ENV["job"]) == "1")
     return runtime
+
+
+def install_from_environment() -> None:
+    """Install the thread policy ``SEMSTRUCT_THREADS`` names, registering as a job under ``SEMSTRUCT_JOB=1``; nothing when unset.
+
+    ``semstruct/__init__.py`` calls it, so a notebook kernel follows the policy from its
+    first ``import semstruct``, before any training builds its runtime.
+    """
+    value = os.environ.get(_ENV["threads"])
+    if value:
+        install(value, register=os.environ.get(_ENV["job"]) == "1")

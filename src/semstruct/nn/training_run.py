@@ -46,6 +46,7 @@ from semstruct.core.atomic import atomic_outputs
 from semstruct.core.checkpoint import load_checkpoint
 from semstruct.core.runtime import Runtime, current
 from semstruct.core.source_digest import code_digest
+from semstruct.core.threads import refresh as refresh_threads
 
 __all__ = ["TrainingRun", "fingerprint", "FORMAT"]
 
@@ -294,8 +295,11 @@ class TrainingRun:
         """Backward pass, optional gradient-norm clipping of ``parameters`` and the optimizer step.
 
         At ``16-mixed`` the loss is scaled and the step skipped on overflow
-        (:class:`torch.amp.GradScaler`); the gradients are zeroed first.
+        (:class:`torch.amp.GradScaler`); the gradients are zeroed first. Every step is also
+        a point where the ``auto`` thread policy re-evaluates its share of the cores (at most
+        every few seconds, :func:`semstruct.core.threads.refresh`).
         """
+        refresh_threads()
         optimizer.zero_grad(set_to_none=True)
         if self._scaler is None:
             loss.backward()
