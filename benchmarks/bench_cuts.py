@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.data.formats.video import write_mp4
 from semstruct.data.synth.footage import generate_footage
@@ -111,6 +111,7 @@ def _tool(folder: Path, threads: int) -> tuple[str, float]:
 
 
 def main() -> int:
+    follow_thread_policy(0)
     features = [
         "| frames | threads | video frames | flow frames/s | windows | clip tensors clips/s | flow + tensors clips/s |",
         "|---|---:|---:|---:|---:|---:|---:|",

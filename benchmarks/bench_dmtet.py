@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 
 import torch
-from results_file import median_seconds, publish
+from results_file import follow_thread_policy, median_seconds, publish
 
 from semstruct.nn.dmtet import DMTet, DMTetConfig, marching_tetrahedra, sphere_init
 
@@ -28,7 +28,7 @@ TARGET_RESOLUTION, TARGET_MS = 24, 150.0
 
 
 def main() -> int:
-    torch.set_num_threads(1)
+    follow_thread_policy(1)
     lines = [
         "| resolution | grid vertices | tets | mesh vertices | faces | marching fwd ms | mesh() fwd ms | mesh() fwd + bwd ms |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|",

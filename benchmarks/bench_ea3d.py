@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 import torch
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.methods.ea3d.distill import DistillSettings, DistillTargets, distill_dmtets, init_dmtet
 from semstruct.methods.ea3d.evaluation import mask_cost
@@ -31,7 +31,7 @@ SIZE, SAMPLES = 64, 24
 
 
 def main() -> int:
-    torch.set_num_threads(1)
+    follow_thread_policy(1)
     torch.manual_seed(0)
     K = default_intrinsics(SIZE, SIZE)
     cost = mask_cost(OccupancyNetwork(OccupancyConfig(seed=0)), PartSegmenter(), SIZE, SAMPLES, repeats=5)

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 import torch
-from results_file import median_seconds, publish
+from results_file import follow_thread_policy, median_seconds, publish
 
 from semstruct.methods.orientdream.diffusion import Condition, DiffusionTrainSettings, NoiseSchedule, train_diffusion
 from semstruct.methods.orientdream.orientation_encoding import OrientationEmbedding
@@ -41,7 +41,7 @@ SIZE = 16  # ch4_orientdream.image_size of the default profile
 
 
 def main() -> int:
-    torch.set_num_threads(1)
+    follow_thread_policy(1)
     torch.manual_seed(0)
     tokenizer = CaptionTokenizer.from_captions(["a red bunny", "a wooden chair"])
     text = TextEncoder(tokenizer, dim=64)

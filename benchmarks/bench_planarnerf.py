@@ -20,8 +20,7 @@ import sys
 from dataclasses import replace
 
 import numpy as np
-import torch
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.data.synth.plane_fragments import fragment_views, make_fragment_set
 from semstruct.data.synth.plane_views import random_room_views
@@ -35,7 +34,7 @@ SETTINGS = replace(online_settings(Ch3PlanarnerfParams()), first_frame_iteration
 
 
 def main() -> int:
-    torch.set_num_threads(1)
+    follow_thread_policy(1)
     views = fragment_views(make_fragment_set(1, 1, FragmentSettings(), desc="room")[0])
     lines = ["| mode | SDF + colour ms | labels ms | plane MLP ms | total ms / it | rays / s | plane share |", "|---|---:|---:|---:|---:|---:|---:|"]
     shares = {}

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 import pyransac3d
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.methods.planarnerf import plane_fitting
 from semstruct.chapters.ch3_planarnerf import Ch3PlanarnerfParams, fitter_params
@@ -151,6 +151,7 @@ def run_method(frames, fit) -> tuple[float, list[dict[str, float]]]:
 
 
 def main() -> int:
+    follow_thread_policy()
     rng = np.random.default_rng(SEED)
     frames = [synthetic_frame(rng) for _ in range(N_FRAMES)]
     params = fitter_params(Ch3PlanarnerfParams())

@@ -20,7 +20,7 @@ import sys
 import time
 
 import numpy as np
-from results_file import publish
+from results_file import follow_thread_policy, publish
 from skimage.metrics import variation_of_information
 from sklearn.metrics import rand_score
 
@@ -62,6 +62,7 @@ def references(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
 
 
 def main() -> int:
+    follow_thread_policy()
     rng = np.random.default_rng(SEED)
     gt, pred = labelings(rng)
     ours, t_ours = timed(plane_segmentation_metrics, gt, pred, repeats=REPEATS)

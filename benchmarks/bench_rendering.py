@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.data.synth.rooms import random_room
 from semstruct.data.synth.trajectories import walkthrough
@@ -22,6 +22,7 @@ SIZES = ((320, 240), (640, 480))
 
 
 def main() -> int:
+    follow_thread_policy()
     rng = np.random.default_rng(0)
     rows = ["| resolution | rooms | faces (mean) | frames/s | ms/frame |", "|---|---:|---:|---:|---:|"]
     rooms = [random_room(rng) for _ in range(N_ROOMS)]

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 import trimesh
 
-from results_file import median_seconds, publish
+from results_file import follow_thread_policy, median_seconds, publish
 from semstruct.render.object_views import orbit_pose
 from semstruct.render.raycast import default_intrinsics
 from semstruct.render.soft_raster import DEFAULT_SIGMA, rasterize
@@ -31,7 +31,7 @@ BATCH, SIZE, REPEATS, TARGET = 4, 64, 7, 20.0
 
 
 def main() -> int:
-    torch.set_num_threads(1)
+    follow_thread_policy(1)
     K = default_intrinsics(SIZE, SIZE)
     poses = np.stack([orbit_pose(a, 20.0) for a in np.linspace(0, 360, BATCH, endpoint=False)])
     lines = [

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.chapters.ch2_uniplane import Ch2UniplaneParams, inference_settings, uniplane_config
 from semstruct.core.resource_usage import measure
@@ -49,6 +49,7 @@ def _network(name: str) -> UniPlaneNet:
 
 
 def main() -> int:
+    follow_thread_policy()
     torch.manual_seed(0)
     rooms = make_fragment_set(0, 3, FragmentSettings(), desc="rooms")
     models = ChapterModels(*(_network(name) for name in ("planarrecon", "planarrecon_std", "uniplane_nostd", "uniplane")))

@@ -19,7 +19,7 @@ import sys
 import time
 
 import numpy as np
-from results_file import publish
+from results_file import follow_thread_policy, publish
 
 from semstruct.data.synth.buildings import random_building, random_scene
 from semstruct.metrics.wireframe import edge_iou, standard_metrics
@@ -105,6 +105,7 @@ def iou_comparison(pairs: list[tuple[Wireframe, Wireframe]]) -> tuple[list[str],
 
 
 def main() -> int:
+    follow_thread_policy()
     rng = np.random.default_rng(SEED)
     # hip-roofed houses have exactly 17 edges, the building size the chapter's budget names
     buildings = [random_building(rng, "hip") for _ in range(N_BUILDINGS)]

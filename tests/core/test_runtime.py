@@ -41,6 +41,8 @@ def test_auto_threads_start_the_kernel_at_its_share(monkeypatch, tmp_path):
         other.stdin.close()
         other.wait()
     assert "OMP_NUM_THREADS" not in environment("cpu", "32", 0, None)
+    assert "OMP_NUM_THREADS" not in environment("cpu", "32", "0", None)  # an OpenMP pool of 0 threads is invalid
+    assert environment("cpu", "32", "3", None)["OMP_NUM_THREADS"] == "3"
     with pytest.raises(RuntimeUnavailable, match="threads 'lots': must be 'auto'"):
         Runtime(threads="lots")
 

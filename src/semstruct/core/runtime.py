@@ -170,6 +170,7 @@ def environment(
     dict[str, str]
         variable name to value.
     """
+    threads = parse_threads(threads)
     env = {
         _ENV["device"]: str(device),
         _ENV["precision"]: str(precision),
