@@ -7,7 +7,7 @@ export PATH := $(BIN):$(PATH)
 # Nothing a target runs sends usage data: rerun's viewer and SDK (DVC's is off in .dvc/config).
 export RERUN_ANALYTICS := false
 
-.PHONY: venv repro smoke test test-kernels lab bench plan gpu-check
+.PHONY: venv repro smoke test test-kernels lab bench bench-chapters plan gpu-check
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,13 +41,23 @@ test-kernels: venv
 	  OMP_NUM_THREADS=$$t python -m pytest -q -m trains -p no:cacheprovider; \
 	done; done
 
-## JupyterLab with the project's kernel (the venv's python3).
+## JupyterLab with the project's kernel (the venv's python3); its kernels take their share of the
+## cores beside running semstruct jobs (runtime.threads auto), without counting as jobs themselves.
 lab: venv
 	SEMSTRUCT_THREADS=auto jupyter lab notebooks/
 
-## Speed and accuracy benchmarks against the peer implementations.
+## Speed and accuracy benchmarks against the peer implementations, and one training job alone
+## against two at once (bench_threads.py); the chapter timings are `make bench-chapters`.
 bench: venv
-	@set -e; for b in benchmarks/bench_*.py; do echo "== $$b"; python $$b; done
+	@set -e; for b in benchmarks/bench_*.py; do \
+	  [ "$$b" = benchmarks/bench_chapters.py ] && continue; \
+	  echo "== $$b"; start=$$(date +%s); python $$b; echo "== $$b: $$(( $$(date +%s) - start )) s"; done
+
+## Every chapter in the smoke and the default profile against its time budget (about two hours here);
+## `make bench-chapters CHAPTERS="ch6_cuts ch7_wireframes"` times some.
+CHAPTERS ?=
+bench-chapters: venv
+	python benchmarks/bench_chapters.py $(CHAPTERS)
 
 ## What the paper profile's trainings would cost on this machine, for 1, 2 and 8 processes.
 plan: venv

@@ -22,12 +22,14 @@ single runs are noisy):
   default does);
 * ``two, auto``: two jobs at once under the policy (each ``max(1, C // 2)`` threads);
 * ``two, torch default``: two jobs at once with ``runtime.threads: 0``, the old default
-  (each takes every core).
+  (each takes every core);
+* ``alone, 1 thread``: one job at ``runtime.threads: 1``: when it beats ``alone``, processes
+  outside semstruct (which the policy does not count) are loading the cores.
 
 Target: under the policy, two jobs at once give at least the total throughput of one job
 alone, less a 10 % noise margin (``dvc queue start -j 2`` must not be slower than ``-j 1``);
-the script prints PASS/FAIL per training and exits 1 on any FAIL. The torch-default rows are
-for contrast and are not judged.
+the script prints PASS/FAIL per training and exits 1 on any FAIL. The torch-default and 1-thread
+columns are for contrast and are not judged.
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ LABELS = {
     "ch4_orientdream": "Ch. 4 diffusion UNet step (batch 32, 16 px)",
     "ch6_cuts": "Ch. 6 R3D-18 XE step (batch 16, 16×32², width 0.25)",
 }
-SCENARIOS = (("alone", "auto", 1), ("two, auto", "auto", 2), ("two, torch default", "0", 2))
+SCENARIOS = (("alone", "auto", 1), ("two, auto", "auto", 2), ("two, torch default", "0", 2), ("alone, 1 thread", "1", 1))
 MARGIN = 0.10
 WARMUP_STEPS = 1
 
@@ -236,6 +238,7 @@ def main() -> int:
     from semstruct.core.threads import share, usable_cores
 
     cores = usable_cores()
+    load_before = os.getloadavg()[0]
     tic = time.perf_counter()
     rates: dict[tuple[str, str], list[float]] = {}
     threads_used: dict[tuple[str, str], list[int]] = {}
@@ -249,12 +252,14 @@ def main() -> int:
         os.environ.pop("SEMSTRUCT_JOBS_DIR", None)
     elapsed = time.perf_counter() - tic
 
+    load = os.getloadavg()[0]
     lines = [
-        f"{cores} usable cores; {args.repeats} repeats of a {args.window:g} s window per scenario, medians "
-        f"(min–max in brackets); the machine is shared, so expect noise. Total time {elapsed:.0f} s.", "",
+        f"{cores} usable cores, load average {load_before:.1f} before and {load:.1f} after; {elapsed:.0f} s in all. "
+        f"{args.repeats} repeats of a {args.window:g} s window per scenario, interleaved; medians (min–max in brackets): "
+        "on a shared machine single runs are noisy.", "",
         "| training | one alone, auto (steps/s) | two at once, auto (total steps/s) | two at once, torch default (total steps/s) "
-        "| threads per job (alone / two auto / two default) | two auto ÷ alone | verdict |",
-        "|---|---:|---:|---:|---|---:|---|",
+        "| one alone, 1 thread (steps/s) | threads per job (alone / two auto / two default / 1 thread) | two auto ÷ alone | verdict |",
+        "|---|---:|---:|---:|---:|---|---:|---|",
     ]
     failed = []
     for name in args.trainings:
@@ -267,7 +272,8 @@ def main() -> int:
         used = " / ".join(",".join(map(str, threads_used[(name, label)])) for label, _, _ in SCENARIOS)
         lines.append(
             f"| {LABELS[name]} | {med['alone']:.2f} ({span['alone']}) | {med['two, auto']:.2f} ({span['two, auto']}) "
-            f"| {med['two, torch default']:.2f} ({span['two, torch default']}) | {used} | {ratio:.2f} | {verdict} |"
+            f"| {med['two, torch default']:.2f} ({span['two, torch default']}) | {med['alone, 1 thread']:.2f} ({span['alone, 1 thread']}) "
+            f"| {used} | {ratio:.2f} | {verdict} |"
         )
     lines += ["", f"Target: two jobs at once under `runtime.threads: auto` give ≥ {1 - MARGIN:.2f}× the steps/s of one job "
               f"alone (a {MARGIN:.0%} margin for the noise of a shared machine); expected share per job: "
