@@ -191,7 +191,6 @@ def _start(setting: str, n: int, trainings: list[str], jobs_dir: str) -> list[su
     from semstruct.core.runtime import environment
 
     env = dict(os.environ)
-    env.pop("OMP_NUM_THREADS", None)  # a job's threads come from its runtime setting alone
     env["SEMSTRUCT_JOBS_DIR"] = os.environ["SEMSTRUCT_JOBS_DIR"] = jobs_dir  # environment() counts the jobs there
     procs = []
     for _ in range(n):
@@ -234,6 +233,8 @@ def main() -> int:
         return worker(args.worker)
 
     from results_file import publish
+
+    os.environ.pop("OMP_NUM_THREADS", None)  # the jobs' threads come from their runtime setting alone
 
     from semstruct.core.threads import share, usable_cores
 

@@ -25,8 +25,8 @@ def follow_thread_policy(threads: int | str = "auto") -> int:
     A benchmark that computes in its own process calls it first: ``auto`` shares the cores
     with the other semstruct jobs running (a ``dvc repro`` beside ``make bench``), a fixed
     count keeps a benchmark's own choice (several time at 1 thread, to compare with peers
-    that use one), 0 leaves torch's threads to the benchmark. ``SEMSTRUCT_THREADS`` overrides
-    ``auto``. Benchmarks that start jobs (chapter runs, other benchmarks) do not call it, so
+    that use one), 0 leaves torch's threads to the benchmark. ``SEMSTRUCT_THREADS``, or else a set
+    ``OMP_NUM_THREADS``, overrides ``auto``. Benchmarks that start jobs (chapter runs, other benchmarks) do not call it, so
     they are not counted twice.
 
     Returns
@@ -34,8 +34,8 @@ def follow_thread_policy(threads: int | str = "auto") -> int:
     int
         torch's intra-op thread count afterwards.
     """
-    from semstruct.core.threads import AUTO, install
+    from semstruct.core.threads import AUTO, entry_setting, install
 
     if threads == AUTO:
-        threads = os.environ.get("SEMSTRUCT_THREADS") or AUTO
+        threads = entry_setting(os.environ.get("SEMSTRUCT_THREADS") or AUTO)
     return install(threads, register=True).apply()

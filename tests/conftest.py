@@ -16,6 +16,14 @@ def pytest_report_header(config):
     ) + f", {torch.get_num_threads()} threads"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def private_job_registry(tmp_path_factory):
+    """The session's semstruct jobs (notebook kernels, CLI runs) count one another, not the user's other jobs."""
+    os.environ["SEMSTRUCT_JOBS_DIR"] = str(tmp_path_factory.mktemp("jobs"))
+    yield
+    os.environ.pop("SEMSTRUCT_JOBS_DIR", None)
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

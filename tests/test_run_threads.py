@@ -34,6 +34,7 @@ json.dump([], open(out + "claims.json", "w"))
 def probe_root(tmp_path, repo_root, monkeypatch):
     """A repository root whose ch7_wireframes notebook is the probe above, with a private job registry."""
     monkeypatch.setenv(threads.JOBS_DIR_ENV, str(tmp_path / "jobs"))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)  # else `auto` yields to it
     root = tmp_path / "repo"
     (root / "notebooks").mkdir(parents=True)
     shutil.copy(repo_root / "params.yaml", root / "params.yaml")

@@ -87,6 +87,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from semstruct.chapters.plan import PROBED, probe_trainings
     from semstruct.config import chapter_params, load_params_file, runtime_params
     from semstruct.core.runtime import Runtime, environment
+    from semstruct.core.threads import entry_setting
 
     root = input_dir("--root", args.root)
     raw = load_params_file(root / "params.yaml")
@@ -94,7 +95,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     values = runtime_params(raw, profile, root)
     if args.check and not values["device"].startswith("cuda"):
         raise UsageError("--check", "(the GPU check)", f"runtime.device resolves to {values['device']!r} here, not CUDA")
-    runtime = Runtime(device=values["device"], precision=values["precision"], threads=values["threads"])
+    runtime = Runtime(device=values["device"], precision=values["precision"], threads=entry_setting(values["threads"]))
     os.environ.update(environment(runtime.device, runtime.precision, runtime.threads, None))
     os.environ.pop("SEMSTRUCT_CHECKPOINTS", None)
     runtime.apply_threads(register=True)
@@ -414,14 +415,14 @@ _COMPUTING = ("cuts", "planes")
 
 
 def _follow_thread_policy() -> None:
-    """Register this command as a semstruct job and use its share of the cores (``SEMSTRUCT_THREADS``, default ``auto``)."""
+    """Register this command as a semstruct job and use its share of the cores (``SEMSTRUCT_THREADS``, default ``auto``; a set ``OMP_NUM_THREADS`` fixes it)."""
     import os
 
-    from semstruct.core.threads import install
+    from semstruct.core.threads import entry_setting, install
 
     value = os.environ.get("SEMSTRUCT_THREADS") or "auto"
     try:
-        install(value, register=True)
+        install(entry_setting(value), register=True)
     except ValueError as err:
         raise UsageError("SEMSTRUCT_THREADS", value, str(err)) from None
 

@@ -31,6 +31,7 @@ def test_auto_threads_start_the_kernel_at_its_share(monkeypatch, tmp_path):
     monkeypatch.setenv(thread_policy.JOBS_DIR_ENV, str(tmp_path / "jobs"))
     monkeypatch.setattr(thread_policy, "usable_cores", lambda: 4)
     monkeypatch.setattr("semstruct.core.runtime.usable_cores", lambda: 4)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     env = environment("cpu", "32", "auto", None)
     assert env["SEMSTRUCT_THREADS"] == "auto" and env["SEMSTRUCT_JOB"] == "1" and env["OMP_NUM_THREADS"] == "4"
     other = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
@@ -43,6 +44,9 @@ def test_auto_threads_start_the_kernel_at_its_share(monkeypatch, tmp_path):
     assert "OMP_NUM_THREADS" not in environment("cpu", "32", 0, None)
     assert "OMP_NUM_THREADS" not in environment("cpu", "32", "0", None)  # an OpenMP pool of 0 threads is invalid
     assert environment("cpu", "32", "3", None)["OMP_NUM_THREADS"] == "3"
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the caller's explicit OpenMP choice fixes the kernel's count
+    env = environment("cpu", "32", "auto", None)
+    assert (env["SEMSTRUCT_THREADS"], env["OMP_NUM_THREADS"]) == ("3", "3")
     with pytest.raises(RuntimeUnavailable, match="threads 'lots': must be 'auto'"):
         Runtime(threads="lots")
 

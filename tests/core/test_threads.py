@@ -59,6 +59,16 @@ def test_bad_thread_settings_are_refused(value):
         parse_threads(value)
 
 
+def test_auto_yields_to_an_explicit_openmp_count_where_a_job_starts(monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert threads.entry_setting("auto") == 3 and threads.entry_setting(2) == 2 and threads.entry_setting(0) == 0
+    for value in ("", "0", "x", "-1"):
+        monkeypatch.setenv("OMP_NUM_THREADS", value)
+        assert threads.entry_setting("auto") == "auto"
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert threads.entry_setting("auto") == "auto"
+
+
 def test_a_registered_job_is_live_until_it_unregisters(registry):
     assert registry.live() == set()
     assert registry.register()

@@ -24,7 +24,7 @@ from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
-from semstruct.core.threads import AUTO, JobRegistry, install, parse_threads, share, usable_cores
+from semstruct.core.threads import AUTO, JobRegistry, entry_setting, install, parse_threads, share, usable_cores
 
 __all__ = [
     "PRECISIONS",
@@ -163,14 +163,16 @@ def environment(
     ``OMP_NUM_THREADS`` is set too, so that the kernel's OpenMP and BLAS pools start at the
     right size: ``threads`` when positive, for ``auto`` the share of the cores the kernel
     will have beside the jobs running now (the kernel re-evaluates it as jobs come and go).
-    ``SEMSTRUCT_JOB=1`` makes the kernel register as a job.
+    ``SEMSTRUCT_JOB=1`` makes the kernel register as a job. ``auto`` yields to a positive
+    ``OMP_NUM_THREADS`` of this process (:func:`semstruct.core.threads.entry_setting`): the
+    kernel then runs at that fixed count.
 
     Returns
     -------
     dict[str, str]
         variable name to value.
     """
-    threads = parse_threads(threads)
+    threads = entry_setting(threads)
     env = {
         _ENV["device"]: str(device),
         _ENV["precision"]: str(precision),

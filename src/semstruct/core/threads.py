@@ -26,7 +26,9 @@ policy never acts from another thread.
 
 A setting is ``"auto"`` (this policy), ``0`` (torch's own default, whatever else runs) or a
 positive number of threads (fixed). Every installed policy that registers counts as a job
-for the others, whatever its setting.
+for the others, whatever its setting. Where a job starts, ``auto`` yields to a positive
+``OMP_NUM_THREADS`` the caller set (:func:`entry_setting`): the standard OpenMP choice, which
+``torchrun`` gives its ranks and ``make test-kernels`` its tests.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from pathlib import Path
 
 __all__ = [
     "AUTO",
+    "entry_setting",
     "REFRESH_S",
     "JobRegistry",
     "ThreadPolicy",
@@ -92,6 +95,27 @@ def parse_threads(value: object) -> int | str:
     elif isinstance(value, int) and not isinstance(value, bool) and value >= 0:
         return int(value)
     raise ValueError(f"must be 'auto' (a share of the cores per concurrent job), 0 (torch's default) or a positive number of threads")
+
+
+def entry_setting(setting: object) -> int | str:
+    """The setting a job starts with: ``setting``, except that ``auto`` yields to a positive ``OMP_NUM_THREADS``.
+
+    Parameters
+    ----------
+    setting
+        a ``runtime.threads`` value (:func:`parse_threads`).
+
+    Returns
+    -------
+    int or str
+        ``int(OMP_NUM_THREADS)`` when ``setting`` is ``auto`` and that variable is a positive
+        integer in this process's environment; else ``setting`` parsed.
+    """
+    value = parse_threads(setting)
+    omp = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if value == AUTO and omp.isdigit() and omp.isascii() and int(omp) > 0:
+        return int(omp)
+    return value
 
 
 def usable_cores() -> int:
