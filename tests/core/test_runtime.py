@@ -27,6 +27,19 @@ def test_environment_round_trips_through_current(monkeypatch, tmp_path):
     assert runtime == Runtime(device="cpu", precision="bf16-mixed", threads=1, checkpoints=tmp_path, checkpoint_every_s=5.0)
 
 
+def test_current_keeps_a_policy_the_process_installed(monkeypatch, tmp_path):
+    monkeypatch.setenv(thread_policy.JOBS_DIR_ENV, str(tmp_path / "jobs"))
+    monkeypatch.delenv("SEMSTRUCT_THREADS", raising=False)
+    threads = torch.get_num_threads()
+    try:
+        assert current().threads == 0  # nothing installed: torch's default
+        thread_policy.install(2, register=True)  # as `semstruct cuts` does
+        assert current().threads == 2 and thread_policy.installed().registers
+    finally:
+        thread_policy.uninstall()
+        torch.set_num_threads(threads)
+
+
 def test_auto_threads_start_the_kernel_at_its_share(monkeypatch, tmp_path):
     monkeypatch.setenv(thread_policy.JOBS_DIR_ENV, str(tmp_path / "jobs"))
     monkeypatch.setattr(thread_policy, "usable_cores", lambda: 4)

@@ -24,7 +24,7 @@ from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
-from semstruct.core.threads import AUTO, JobRegistry, entry_setting, install, parse_threads, share, usable_cores
+from semstruct.core.threads import AUTO, JobRegistry, entry_setting, install, installed, parse_threads, share, usable_cores
 
 __all__ = [
     "PRECISIONS",
@@ -192,16 +192,24 @@ def environment(
 def current() -> Runtime:
     """The runtime the environment asks for (see :func:`environment`), with the device resolved.
 
+    Without ``SEMSTRUCT_THREADS`` the threads are those of the policy this process installed
+    (:func:`semstruct.core.threads.install`), else torch's default (0). The thread policy is
+    installed and applied; under ``SEMSTRUCT_JOB=1`` the process registers as a job.
+
     Raises
     ------
     RuntimeUnavailable
         when the environment names a device or precision this machine lacks.
     """
     checkpoints = os.environ.get(_ENV["checkpoints"])
+    threads = os.environ.get(_ENV["threads"])
+    if threads is None:  # a command that installed its own policy (semstruct cuts, a benchmark) keeps it
+        policy = installed()
+        threads = policy.setting if policy is not None else 0
     runtime = Runtime(
         device=resolve_device(os.environ.get(_ENV["device"], "auto")),
         precision=os.environ.get(_ENV["precision"], "32"),
-        threads=os.environ.get(_ENV["threads"], "0"),
+        threads=threads,
         checkpoints=Path(checkpoints) if checkpoints else None,
         checkpoint_every_s=float(os.environ.get(_ENV["checkpoint_every_s"], "120")),
     )
