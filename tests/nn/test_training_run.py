@@ -155,3 +155,33 @@ def test_a_checkpoint_of_another_kind_is_refused_naming_the_file(tmp_path, monke
     torch.save({"format": "something else"}, run.folder / "final.pt")
     with pytest.raises(ValueError, match=r"final\.pt is not a training checkpoint"):
         run.restore()
+
+
+def test_each_step_lets_the_thread_policy_follow_the_jobs(monkeypatch, tmp_path):
+    """A training that started alone takes its share at the next step once a second job registers, and the cores back after."""
+    from semstruct.core import threads
+
+    registry = threads.JobRegistry(tmp_path / "jobs")
+    other = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        policy = threads.install("auto", registry=registry)
+        policy.cores, policy.every_s = 4, 0.0  # re-evaluate at every step: no waiting in a test
+        net = torch.nn.Linear(3, 1)
+        optimizer = torch.optim.SGD(net.parameters(), lr=0.1)
+        run = TrainingRun("t", {}, code=__name__, runtime=Runtime(threads="auto"))
+        seen = []
+        for step in range(3):
+            if step == 1:
+                registry.register(other.pid)  # a second job starts
+            run.step(net(torch.ones(2, 3)).sum(), optimizer)
+            seen.append(torch.get_num_threads())
+        other.stdin.close()
+        other.wait()  # it ends
+        run.step(net(torch.ones(2, 3)).sum(), optimizer)
+        seen.append(torch.get_num_threads())
+    finally:
+        threads.uninstall()
+        if other.poll() is None:
+            other.stdin.close()
+            other.wait()
+    assert seen == [4, 2, 2, 4]
