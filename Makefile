@@ -47,17 +47,20 @@ lab: venv
 	SEMSTRUCT_THREADS=auto jupyter lab notebooks/
 
 ## Speed and accuracy benchmarks against the peer implementations, and one training job alone
-## against two at once (bench_threads.py); the chapter timings are `make bench-chapters`.
+## against two at once (bench_threads.py). The ones that run chapters are `make bench-chapters`.
+CHAPTER_BENCHES := benchmarks/bench_chapters.py benchmarks/bench_pipeline_noop.py
 bench: venv
-	@set -e; for b in benchmarks/bench_*.py; do \
-	  [ "$$b" = benchmarks/bench_chapters.py ] && continue; \
+	@set -e; for b in $(filter-out $(CHAPTER_BENCHES),$(wildcard benchmarks/bench_*.py)); do \
 	  echo "== $$b"; start=$$(date +%s); python $$b; echo "== $$b: $$(( $$(date +%s) - start )) s"; done
 
-## Every chapter in the smoke and the default profile against its time budget (about two hours here);
-## `make bench-chapters CHAPTERS="ch6_cuts ch7_wireframes"` times some.
+## Every chapter in the smoke and the default profile against its time budget (about two hours here),
+## then the no-op `dvc repro` against its 2 s (after a smoke repro of a scratch copy when this
+## repository is not reproduced); `make bench-chapters CHAPTERS="ch6_cuts ch7_wireframes"` times some
+## chapters only.
 CHAPTERS ?=
 bench-chapters: venv
 	python benchmarks/bench_chapters.py $(CHAPTERS)
+	python benchmarks/bench_pipeline_noop.py
 
 ## What the paper profile's trainings would cost on this machine, for 1, 2 and 8 processes.
 plan: venv
