@@ -242,6 +242,7 @@ profiles:
       actor_scale: 1.0
       width: 1.0
       lr: 0.1
+      optimizer: sgd
       epochs: 50
       batch_size: 32
       projection_dim: 128
@@ -482,27 +483,30 @@ ch7_omniplane:
 # Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
 ch6_cuts:
   seed: 0
-  n_videos: 48
-  takes_per_video: 3
-  take_seconds: 40.0
+  n_videos: 96
+  takes_per_video: 2
+  take_seconds: 30.0
   fps: 16.0
   size: 32
   actor_scale: 1.8
   clip_seconds: [4.0, 10.0]
   n_clips: [4, 6]
   editor_noise: 0.1
-  test_fraction: 0.2
+  test_fraction: 0.3
   val_fraction: 0.3
   negatives_per_cut: 1.0
   negative_distance_s: 2.0
   soft_per_cut: 1
   flow_method: farneback
   width: 0.25
-  epochs: 8
+  stem_pool: true
+  workers: 0
+  epochs: 12
   patience: 3
   batch_size: 16
-  lr: 0.01
+  lr: 0.001
   momentum: 0.9
+  optimizer: adamw
   temperature: 0.07
   projection_dim: 64
   curriculum: [1, 2, 4]

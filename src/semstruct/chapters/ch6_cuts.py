@@ -14,15 +14,15 @@ if TYPE_CHECKING:
 
     from semstruct.methods.cuts.table import ClipSets, CutTrainSettings
 
-__all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings"]
+__all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings", "row_workers"]
 
 
 class Ch6CutsParams(ChapterParams):
     """Chapter 6: learning where to cut from (simulated) edited videos."""
 
-    n_videos: int = Field(48, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
-    takes_per_video: int = Field(3, ge=1, description="raw takes the editor cuts each video from")
-    take_seconds: float = Field(40.0, ge=10.0, description="length of a raw take, seconds")
+    n_videos: int = Field(96, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
+    takes_per_video: int = Field(2, ge=1, description="raw takes the editor cuts each video from")
+    take_seconds: float = Field(30.0, ge=10.0, description="length of a raw take, seconds")
     fps: float = Field(16.0, gt=8.0, le=60.0, description="frame rate of the footage (> 8 so TA can resample)")
     size: int = Field(32, ge=16, le=224, description="frame side in pixels (paper: 112)")
     actor_scale: float = Field(1.8, gt=0.0, description="actor height multiplier (closer shots)")
@@ -33,18 +33,23 @@ class Ch6CutsParams(ChapterParams):
         default_factory=lambda: [4, 6], min_length=2, max_length=2, description="shots per edited video"
     )
     editor_noise: Probability = Field(0.1, description="share of the editor's boundaries placed at random")
-    test_fraction: float = Field(0.2, gt=0.0, lt=1.0, description="videos held out for testing")
+    test_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="videos held out for testing")
     val_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="training videos used for early stopping")
     negatives_per_cut: float = Field(1.0, gt=0.0, description="negative clips per detected cut")
     negative_distance_s: float = Field(2.0, ge=0.0, description="negatives keep this far from cuts (N of §6.4.1)")
     soft_per_cut: int = Field(1, ge=0, le=3, description="soft-labelled neighbours (0.5/0.25/0.125) per cut")
     flow_method: Literal["farneback", "dis"] = "farneback"
     width: float = Field(0.25, gt=0.0, le=1.0, description="R3D-18 width multiplier (paper: 1)")
-    epochs: int = Field(8, ge=1)
+    stem_pool: bool = Field(True, description="max-pool after the R3D stem, giving Fig. 6.2's feature-map sizes")
+    workers: int = Field(
+        0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
+    )
+    epochs: int = Field(12, ge=1, description="epoch budget; the learning rate warms up over the first and decays to 0 at the last")
     patience: int = Field(3, ge=1, description="early stopping patience (§6.4.3)")
     batch_size: int = Field(16, ge=2)
-    lr: float = Field(0.01, gt=0.0, description="SGD learning rate (paper: 0.1)")
-    momentum: float = Field(0.9, ge=0.0, lt=1.0)
+    lr: float = Field(0.001, gt=0.0, description="peak learning rate (paper: SGD at 0.1)")
+    momentum: float = Field(0.9, ge=0.0, lt=1.0, description="SGD momentum, or AdamW's first beta")
+    optimizer: Literal["sgd", "adamw"] = Field("adamw", description="§6.4.3's SGD with momentum, or AdamW (the CPU profiles)")
     temperature: float = Field(0.07, gt=0.0, description="τ of Eq. (6.1)")
     projection_dim: int = Field(64, ge=2, description="width of the contrastive projection head")
     curriculum: list[Annotated[int, Field(ge=1)]] = Field(
@@ -83,16 +88,18 @@ class Ch6CutsParams(ChapterParams):
 
 
 def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
-    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, SGD (``lr``, ``momentum``,
+    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width`` and ``stem_pool``, SGD (``lr``, ``momentum``,
     ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
     ``projection_dim``, Fig. 6.3's ``curriculum`` and the ``seed``."""
     from semstruct.methods.cuts.table import CutTrainSettings
 
     return CutTrainSettings(
         width=params.width,
+        stem_pool=params.stem_pool,
         epochs=params.epochs,
         lr=params.lr,
         momentum=params.momentum,
+        optimizer=params.optimizer,
         batch_size=params.batch_size,
         patience=params.patience,
         temperature=params.temperature,
@@ -100,6 +107,16 @@ def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
         curriculum=tuple(params.curriculum),
         seed=params.seed,
     )
+
+
+def row_workers(params: Ch6CutsParams) -> int:
+    """Processes that train Table 6.1's models at once: ``workers``, or with 0 one per CPU core this
+    process may use (each trains with one torch thread)."""
+    import os
+
+    if params.workers:
+        return params.workers
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
 def clips(params: Ch6CutsParams, videos: Mapping[str, Any], names: Sequence[str], task: str, rng: np.random.Generator, **kw: Any) -> list[dict]:

@@ -12,8 +12,10 @@ from semstruct.methods.cuts.features import (
     OracleLabels,
     assemble_inputs,
     clip_tensor,
+    compact_source,
     coco91_to_coco81,
     collate,
+    expand_source,
     input_channels,
     make_clip,
     optical_flow,
@@ -102,10 +104,24 @@ def test_clip_tensor_shapes_dtypes_and_scaling():
     assert clip["rgb"].shape == (3, 16, 8, 10) and clip["rgb"].dtype == torch.float32
     assert 0 <= clip["rgb"].min() and clip["rgb"].max() <= 1
     assert clip["flow"].shape == (2, 16, 8, 10) and clip["flow"].dtype == torch.float32
-    assert clip["labels"].shape == (16, 8, 10) and clip["labels"].dtype == torch.int64
+    assert clip["labels"].shape == (16, 8, 10) and clip["labels"].dtype == torch.uint8  # 81 classes fit a byte
     np.testing.assert_allclose(clip["rgb"][:, 0].permute(1, 2, 0).numpy(), frames[2] / 255.0, rtol=1e-6)
     np.testing.assert_allclose(clip["flow"][:, 3].permute(1, 2, 0).numpy(), flow[5] / FLOW_SCALE_PX, rtol=1e-6)
     np.testing.assert_array_equal(clip["labels"][15].numpy(), labels[17])
+
+
+def test_compact_source_window_expands_to_the_clip_tensor_values():
+    frames, flow, labels = _video()
+    idx = np.arange(0, 20)
+    full, compact = clip_tensor(frames, flow, labels, idx), compact_source(frames, flow, labels, idx)
+    assert compact["rgb"].dtype == torch.uint8 and compact["flow"].dtype == torch.float16 and compact["labels"].dtype == torch.uint8
+    back = expand_source(compact)
+    torch.testing.assert_close(back["rgb"], full["rgb"], rtol=0, atol=1e-7)  # decoded bytes: exact
+    torch.testing.assert_close(back["flow"], full["flow"], rtol=1e-3, atol=1e-4)  # float16
+    torch.testing.assert_close(back["labels"], full["labels"], rtol=0, atol=0)
+    # Under half the bytes of the float32 window.
+    size = lambda d: sum(v.numel() * v.element_size() for v in d.values())  # noqa: E731
+    assert size(compact) < 0.5 * size({**full, "labels": full["labels"].long()})
 
 
 def test_clip_tensor_channel_selection():

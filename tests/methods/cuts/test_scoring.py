@@ -22,10 +22,10 @@ CHANNELS = ("rgb", "flow")
 FPS, SIZE, T = 16.0, 32, 64
 
 
-def _tiny_models(seed=0, channels=CHANNELS):
+def _tiny_models(seed=0, channels=CHANNELS, stem_pool=False):
     torch.manual_seed(seed)
-    nets = [CutModel(channels, width=0.125).eval() for _ in range(2)]
-    return CutModels(start=nets[0], end=nets[1], channels=channels, width=0.125, size=SIZE, fps=FPS)
+    nets = [CutModel(channels, width=0.125, stem_pool=stem_pool).eval() for _ in range(2)]
+    return CutModels(start=nets[0], end=nets[1], channels=channels, width=0.125, size=SIZE, fps=FPS, stem_pool=stem_pool)
 
 
 @pytest.fixture(scope="module")
@@ -106,11 +106,13 @@ def test_candidate_clip_length_limits():
     assert candidate_clip(curves, [], ends) is None
 
 
-def test_save_load_round_trip(tmp_path, video):
-    models = _tiny_models()
+@pytest.mark.parametrize("stem_pool", [False, True])
+def test_save_load_round_trip(tmp_path, video, stem_pool):
+    # The stem pool has no weights: only the stored configuration can rebuild the same network.
+    models = _tiny_models(stem_pool=stem_pool)
     path = save_cut_models(tmp_path / "sub" / "models.pt", models)
     back = load_cut_models(path)
-    assert back.config == models.config
+    assert back.config == models.config and back.stem_pool == stem_pool
     frames, flow = video
     batch = collate([clip_tensor(frames, flow, None, np.arange(i, i + 16), channels=CHANNELS) for i in range(4)])
     with torch.no_grad():

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from semstruct.methods.cuts.table import TABLE_6_1, ClipSets, CutTrainSettings, RowSpec, train_row
+from semstruct.methods.cuts.table import TABLE_6_1, ClipSets, CutTrainSettings, RowSpec, train_row, train_rows
 from semstruct.methods.cuts.training import MIN_DISTANCE_S
 
 pytestmark = pytest.mark.trains
 
 #: The settings these tests were sized with: an eighth-width R3D-18 for one epoch, otherwise §6.4.3's optimiser.
-SIZED = {"width": 0.125, "epochs": 1, "lr": 0.01, "momentum": 0.9, "batch_size": 16, "patience": 3, "temperature": 0.07,
+SIZED = {"width": 0.125, "stem_pool": True, "epochs": 1, "lr": 0.01, "momentum": 0.9, "optimizer": "sgd", "batch_size": 16, "patience": 3, "temperature": 0.07,
          "projection_dim": 64, "curriculum": (1, 2, 4), "seed": 0}
 
 
@@ -62,3 +62,28 @@ def test_bad_specs_are_rejected(sets):
     no_pools = ClipSets(fit=sets.fit, val=sets.val, train_eval=sets.train_eval, test=sets.test)
     with pytest.raises(ValueError, match="curriculum negatives"):
         train_row(TABLE_6_1[2], no_pools, settings(), progress=False)
+
+
+def test_train_rows_in_worker_processes_equal_training_them_here(sets):
+    """Forked one-thread workers train the same models as this process at one thread: same per-clip results."""
+    import torch
+
+    specs = [TABLE_6_1[0], TABLE_6_1[1], TABLE_6_1[3]]
+    s = settings(batch_size=4, projection_dim=8)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        here = train_rows(specs, sets, s, workers=1, progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    there = train_rows(specs, sets, s, workers=2, threads=1, progress=False)
+    assert list(here) == list(there) == [spec.name for spec in specs]
+    for name in here:
+        a, b = here[name], there[name]
+        assert a.accuracy == b.accuracy
+        for key, correct in a.correct.items():
+            np.testing.assert_array_equal(correct, b.correct[key])
+            assert correct.mean() == a.accuracy[key] and len(correct) == len(getattr(sets, "test" if key[1] == "test" else "train_eval")[key[0]])
+        for task in ("start", "end"):
+            for p, q in zip(a.models[task].parameters(), b.models[task].parameters()):
+                assert torch.equal(p, q)

@@ -182,3 +182,52 @@ def test_mask_only_model_has_no_dense_statistics():
     assert model.dense_mean.numel() == 0
     model.fit_input_normalization([{"labels": torch.zeros(T, 8, 8, dtype=torch.long), "target": 0.0}])
     assert model.inputs({"labels": torch.zeros(1, T, 8, 8, dtype=torch.long)}).shape == (1, 3, T, 8, 8)
+
+
+def test_lr_factor_warms_up_then_decays_to_zero():
+    from semstruct.methods.cuts.training import lr_factor
+
+    total, warm = 100, 10
+    f = np.array([lr_factor(s, total, warm) for s in range(total)])
+    np.testing.assert_allclose(f[:warm], np.arange(1, warm + 1) / warm)
+    assert f[warm] == pytest.approx(1.0) and np.all(np.diff(f[warm:]) <= 1e-12) and f[-1] < 0.01
+    assert lr_factor(total + 5, total, warm) == 0.0
+
+
+def test_make_optimizer_names():
+    from semstruct.methods.cuts.training import make_optimizer
+
+    params = [torch.nn.Parameter(torch.zeros(2))]
+    assert isinstance(make_optimizer("sgd", params, lr=0.1, momentum=0.9), torch.optim.SGD)
+    adam = make_optimizer("adamw", params, lr=1e-3, momentum=0.8)
+    assert isinstance(adam, torch.optim.AdamW) and adam.param_groups[0]["betas"][0] == 0.8
+    with pytest.raises(ValueError, match="optimizer"):
+        make_optimizer("lbfgs", params, lr=1.0, momentum=0.0)
+
+
+@pytest.fixture(scope="module")
+def real_clips(tmp_path_factory):
+    """Start-task clips of two edited videos of the Chapter 6 generator, through mp4, cut detection and flow."""
+    from semstruct.methods.cuts.dataset import make_edited_corpus, prepare_video, task_clips
+
+    rng = np.random.default_rng(0)
+    corpus = make_edited_corpus(rng, 2, fps=16.0, size=24, take_seconds=24.0, takes_per_video=2, clip_seconds=(3.0, 6.0),
+                                n_clips=(4, 5), editor_noise=0.1, actor_scale=1.8, progress=False)
+    d = tmp_path_factory.mktemp("mp4")
+    videos = [prepare_video(f"v{i}", e.frames, e.fps, e.class_maps, true_cuts=e.cuts, mp4_dir=d) for i, (e, _) in enumerate(corpus)]
+    return [c for v in videos for c in task_clips(v, "start", rng, negatives_per_cut=1.0)]
+
+
+@pytest.mark.parametrize("channels", [("rgb",), ("rgb", "flow", "mask")], ids="+".join)
+def test_tiny_model_fits_a_small_set_of_real_clips(real_clips, channels):
+    """The optimisation works on the chapter's own data: AdamW with warm-up and cosine decay fits a dozen-odd
+    clips of the generator's edited videos (hard and soft positives, negatives) in eval mode, where the chance
+    rate is one half. Measured 1.0 on both channel sets; the bound leaves room for other CPUs' kernels."""
+    clips = real_clips[:16]
+    assert 0.3 < np.mean([c["target"] >= 0.5 for c in clips]) < 0.7
+    torch.manual_seed(0)
+    model = CutModel(channels, width=0.125, stem_pool=True)
+    model, history = train_classifier(model, clips, clips, epochs=25, lr=3e-3, optimizer="adamw", batch_size=8,
+                                      patience=25, seed=0, progress=False)
+    assert accuracy(model, clips) >= 0.9
+    assert min(history.val_loss) < 0.5 * history.val_loss[0]

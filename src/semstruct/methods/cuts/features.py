@@ -45,6 +45,8 @@ __all__ = [
     "MaskRCNNLabels",
     "clip_tensor",
     "make_clip",
+    "compact_source",
+    "expand_source",
     "canonical_channels",
     "collate",
     "ClipBatch",
@@ -235,7 +237,7 @@ def clip_tensor(
     dict[str, torch.Tensor]
         A dict with, for each selected modality, ``"rgb"``: ``[3, n, H, W] float32`` in
         [0, 1]; ``"flow"``: ``[2, n, H, W] float32``, pixels per frame divided by
-        :data:`FLOW_SCALE_PX`; ``"labels"`` (for "mask"): ``[n, H, W] int64``.
+        :data:`FLOW_SCALE_PX`; ``"labels"`` (for "mask"): ``[n, H, W] uint8``.
     """
     channels = canonical_channels(channels)
     idx = np.asarray(indices, np.int64)
@@ -254,7 +256,37 @@ def clip_tensor(
     if "mask" in channels:
         if labels is None:
             raise ValueError("the mask channel needs labels")
-        out["labels"] = torch.from_numpy(np.asarray(labels, np.int64)[idx].copy())
+        # 81 classes fit a byte: an eighth of int64's memory for the clip sets; the projection reads any integer type.
+        out["labels"] = torch.from_numpy(np.asarray(labels)[idx].astype(np.uint8))
+    return out
+
+
+def compact_source(frames: np.ndarray, flow: np.ndarray | None, labels: np.ndarray | None, indices: np.ndarray,
+                   *, channels: Sequence[str] = CHANNELS) -> dict[str, torch.Tensor]:
+    """A clip's source window in compact storage: :func:`clip_tensor`'s modalities as ``uint8`` RGB
+    (the decoded frames themselves, no rounding), ``float16`` flow and ``uint8`` labels.
+
+    Temporal augmentation keeps every source frame of every training clip; at float32 these
+    windows were most of the clip sets' memory. :func:`expand_source` restores
+    :func:`clip_tensor`'s dtypes (RGB exactly, flow to float16 precision).
+    """
+    channels = canonical_channels(channels)
+    idx = np.asarray(indices, np.int64)
+    out = clip_tensor(frames, flow, labels, idx, channels=tuple(c for c in channels if c != "rgb")) if set(channels) - {"rgb"} else {}
+    if "flow" in out:
+        out["flow"] = out["flow"].half()
+    if "rgb" in channels:
+        out["rgb"] = torch.from_numpy(np.ascontiguousarray(np.asarray(frames)[idx].transpose(3, 0, 1, 2)))
+    return out
+
+
+def expand_source(source: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The :func:`clip_tensor` form (float32 RGB in [0, 1] and flow, integer labels) of a compact source window."""
+    out = dict(source)
+    if "rgb" in out and out["rgb"].dtype == torch.uint8:
+        out["rgb"] = out["rgb"].float() / 255.0
+    if "flow" in out:
+        out["flow"] = out["flow"].float()
     return out
 
 
@@ -278,7 +310,7 @@ def make_clip(
     and ``"target"``, the soft probability of the positive class (e.g. from
     :func:`semstruct.methods.cuts.clip_sampling.sample_clips`). With ``keep_source=True`` it also
     holds ``"source"``: the same modalities at every source frame of the window
-    (``round(seconds · fps)`` frames), from which temporal augmentation
+    (``round(seconds · fps)`` frames, stored by :func:`compact_source`), from which temporal augmentation
     (:func:`semstruct.methods.cuts.clip_sampling.random_frame_rate`) draws new views. At
     ``fps == n / seconds`` the window has exactly ``n`` frames and that augmentation is the
     identity, so footage for TA must have a higher frame rate than 8 fps.
@@ -288,7 +320,7 @@ def make_clip(
     clip["target"] = float(target)
     if keep_source:
         window = np.arange(start, start + clip_length(fps, seconds))
-        clip["source"] = clip_tensor(frames, flow, labels, window, channels=channels)
+        clip["source"] = compact_source(frames, flow, labels, window, channels=channels)
     return clip
 
 

@@ -66,6 +66,9 @@ class CutModels:
         source frame rate of the training videos; new videos are resampled to it.
     flow_method : str
         "farneback" or "dis".
+    stem_pool : bool
+        whether the R3D has the max-pool after its stem (:class:`~semstruct.nn.r3d.R3D18`);
+        it has no weights, so the file must say it. Files written without it have none.
     seconds, n
         clip length and frames per clip (2 s, 16 frames in §6.4.1).
     """
@@ -79,6 +82,7 @@ class CutModels:
     flow_method: str = "farneback"
     seconds: float = 2.0
     n: int = 16
+    stem_pool: bool = False
 
     @property
     def config(self) -> dict:
@@ -88,6 +92,7 @@ class CutModels:
             "size": self.size,
             "fps": self.fps,
             "flow_method": self.flow_method,
+            "stem_pool": self.stem_pool,
             "seconds": self.seconds,
             "n": self.n,
         }
@@ -129,7 +134,7 @@ def load_cut_models(path: str | Path) -> CutModels:
     nets = []
     with checkpoint_contents(path, what):
         for task in ("start", "end"):
-            net = CutModel(cfg["channels"], width=cfg["width"])
+            net = CutModel(cfg["channels"], width=cfg["width"], stem_pool=bool(cfg.get("stem_pool", False)))
             net.load_state_dict(blob[task])
             nets.append(net.eval())
     return CutModels(
@@ -142,6 +147,7 @@ def load_cut_models(path: str | Path) -> CutModels:
         flow_method=cfg["flow_method"],
         seconds=float(cfg["seconds"]),
         n=int(cfg["n"]),
+        stem_pool=bool(cfg.get("stem_pool", False)),
     )
 
 

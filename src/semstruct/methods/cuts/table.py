@@ -8,10 +8,12 @@ Fig. 6.3 curriculum's current difficulty; cross-entropy rows use the §6.4.1 neg
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 
 from semstruct.methods.cuts.dataset import THREE_WAY_CLASSES, three_way_clips
@@ -20,13 +22,13 @@ from semstruct.methods.cuts.training import (
     ContrastiveHistory,
     CutModel,
     TrainHistory,
-    accuracy,
+    correctness,
     curriculum,
     train_classifier,
     train_contrastive,
 )
 
-__all__ = ["TASKS", "RowSpec", "TABLE_6_1", "CutTrainSettings", "ClipSets", "RowResult", "train_row"]
+__all__ = ["TASKS", "RowSpec", "TABLE_6_1", "CutTrainSettings", "ClipSets", "RowResult", "train_row", "train_rows"]
 
 TASKS = ("start", "end")
 
@@ -64,9 +66,11 @@ class CutTrainSettings:
     """
 
     width: float
+    stem_pool: bool
     epochs: int
     lr: float
     momentum: float
+    optimizer: str
     batch_size: int
     patience: int
     temperature: float
@@ -105,8 +109,13 @@ class ClipSets:
 class RowResult:
     """Trained models, accuracies (``accuracy[(task, "train"|"test")]``) and training histories of one row.
 
-    ``history[task]`` is the :class:`TrainHistory` of a cross-entropy model or the
-    :class:`ContrastiveHistory` (SupCon losses, then the linear probe) of a contrastive one.
+    ``correct[(task, split)]`` holds the per-clip 0/1 correctness behind each accuracy, in the
+    order of ``ClipSets.train_eval`` / ``ClipSets.test``, so that two rows can be compared
+    clip by clip on the same test clips (a paired comparison). ``history[task]`` is the
+    :class:`TrainHistory` of a cross-entropy model or the :class:`ContrastiveHistory`
+    (SupCon losses, then the linear probe) of a contrastive one. ``seconds`` is the
+    training and scoring time summed over the row's models (the wall time when they ran
+    one after the other).
     """
 
     spec: RowSpec
@@ -114,6 +123,7 @@ class RowResult:
     accuracy: dict[tuple[str, str], float]
     history: dict[str, TrainHistory | ContrastiveHistory]
     seconds: float
+    correct: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
 
 
 def _curriculum_clips(sets: ClipSets, task: str, schedule: Sequence[int]):
@@ -129,8 +139,8 @@ def _train_binary(
     spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings, progress: bool
 ) -> tuple[CutModel, TrainHistory | ContrastiveHistory]:
     torch.manual_seed(s.seed)
-    model = CutModel(spec.channels, width=s.width)
-    common = dict(epochs=s.epochs, lr=s.lr, momentum=s.momentum, batch_size=s.batch_size, patience=s.patience, seed=s.seed, progress=progress)
+    model = CutModel(spec.channels, width=s.width, stem_pool=s.stem_pool)
+    common = dict(epochs=s.epochs, lr=s.lr, momentum=s.momentum, optimizer=s.optimizer, batch_size=s.batch_size, patience=s.patience, seed=s.seed, progress=progress)
     if spec.loss == "xe":
         return train_classifier(model, sets.fit[task], sets.val[task], **common)
     missing = set(MIN_DISTANCE_S) - set(sets.negatives.get(task, {}))
@@ -147,36 +157,120 @@ def _train_binary(
     )
 
 
-def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, progress: bool = True) -> RowResult:
-    """Train one row of Table 6.1 and measure its train and test accuracy on both tasks."""
+def _check(spec: RowSpec) -> None:
     if spec.loss not in ("xe", "3way", "ct"):
         raise ValueError(f"{spec.name}: loss must be 'xe', '3way' or 'ct', got {spec.loss!r}")
+
+
+def _train_3way(spec: RowSpec, sets: ClipSets, s: CutTrainSettings, progress: bool) -> tuple[CutModel, TrainHistory]:
+    torch.manual_seed(s.seed)
+    model = CutModel(spec.channels, width=s.width, n_outputs=len(THREE_WAY_CLASSES), stem_pool=s.stem_pool)
+    return train_classifier(
+        model,
+        three_way_clips(sets.fit["start"], sets.fit["end"]),
+        three_way_clips(sets.val["start"], sets.val["end"]),
+        epochs=s.epochs,
+        lr=s.lr,
+        momentum=s.momentum,
+        optimizer=s.optimizer,
+        batch_size=s.batch_size,
+        patience=s.patience,
+        seed=s.seed,
+        progress=progress,
+    )
+
+
+def _jobs(specs: Sequence[RowSpec]) -> list[tuple[int, str]]:
+    """The independent trainings of ``specs``: ``(row index, task)``, ``"both"`` for the 3-way model."""
+    return [(i, "both") if spec.loss == "3way" else (i, task) for i, spec in enumerate(specs) for task in
+            (("both",) if spec.loss == "3way" else TASKS)]
+
+
+def _run_job(spec: RowSpec, task: str, sets: ClipSets, s: CutTrainSettings, progress: bool) -> dict:
+    """Train one model of a row and score it on the train-evaluation and test clips of its task(s)."""
     t0 = time.perf_counter()
-    models: dict[str, CutModel] = {}
-    history: dict[str, TrainHistory | ContrastiveHistory] = {}
-    if spec.loss == "3way":
-        torch.manual_seed(settings.seed)
-        model = CutModel(spec.channels, width=settings.width, n_outputs=len(THREE_WAY_CLASSES))
-        model, history_3way = train_classifier(
-            model,
-            three_way_clips(sets.fit["start"], sets.fit["end"]),
-            three_way_clips(sets.val["start"], sets.val["end"]),
-            epochs=settings.epochs,
-            lr=settings.lr,
-            momentum=settings.momentum,
-            batch_size=settings.batch_size,
-            patience=settings.patience,
-            seed=settings.seed,
-            progress=progress,
-        )
-        models = {task: model for task in TASKS}
-        history = {task: history_3way for task in TASKS}
+    if task == "both":
+        model, history = _train_3way(spec, sets, s, progress)
     else:
-        for task in TASKS:
-            models[task], history[task] = _train_binary(spec, sets, task, settings, progress)
-    acc = {}
+        model, history = _train_binary(spec, sets, task, s, progress)
+    correct = {}
+    for t in TASKS if task == "both" else (task,):
+        positive_class = THREE_WAY_CLASSES.index(t) if spec.loss == "3way" else 1
+        for split, clips in (("train", sets.train_eval[t]), ("test", sets.test[t])):
+            correct[(t, split)] = correctness(model, clips, batch_size=2 * s.batch_size, positive_class=positive_class)
+    return {"model": model, "history": history, "correct": correct, "seconds": time.perf_counter() - t0}
+
+
+def _assemble(spec: RowSpec, done: dict[str, dict]) -> RowResult:
+    models, history, correct = {}, {}, {}
     for task in TASKS:
-        positive_class = THREE_WAY_CLASSES.index(task) if spec.loss == "3way" else 1
-        for split, clips in (("train", sets.train_eval[task]), ("test", sets.test[task])):
-            acc[(task, split)] = accuracy(models[task], clips, batch_size=2 * settings.batch_size, positive_class=positive_class)
-    return RowResult(spec=spec, models=models, accuracy=acc, history=history, seconds=time.perf_counter() - t0)
+        job = done["both" if "both" in done else task]
+        models[task], history[task] = job["model"], job["history"]
+        correct[(task, "train")], correct[(task, "test")] = job["correct"][(task, "train")], job["correct"][(task, "test")]
+    return RowResult(spec=spec, models=models, accuracy={k: float(v.mean()) for k, v in correct.items()}, history=history,
+                     seconds=sum(job["seconds"] for job in done.values()), correct=correct)
+
+
+def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, progress: bool = True) -> RowResult:
+    """Train one row of Table 6.1 and measure its train and test accuracy on both tasks."""
+    _check(spec)
+    done = {task: _run_job(spec, task, sets, settings, progress) for _, task in _jobs([spec])}
+    return _assemble(spec, done)
+
+
+# The clip sets and settings a forked worker of train_rows reads: inherited through fork, not pickled.
+_SHARED: dict = {}
+
+
+def _worker_init(threads: int) -> None:
+    torch.set_num_threads(threads)
+
+
+def _worker(job: tuple[int, str]) -> tuple[tuple[int, str], dict]:
+    specs, sets, settings = _SHARED["specs"], _SHARED["sets"], _SHARED["settings"]
+    return job, _run_job(specs[job[0]], job[1], sets, settings, False)
+
+
+def _cost(spec: RowSpec, task: str) -> float:
+    """Relative cost of a job, to start the longest first: two views for SupCon, twice the clips for 3-way."""
+    return (2.5 if spec.loss == "ct" else 2.0 if task == "both" else 1.0) * (1.2 if "mask" in spec.channels else 1.0)
+
+
+def train_rows(
+    specs: Sequence[RowSpec], sets: ClipSets, settings: CutTrainSettings, *, workers: int = 1, threads: int = 1,
+    progress: bool = True,
+) -> dict[str, RowResult]:
+    """Train several rows of Table 6.1, ``{row name: RowResult}`` in the order of ``specs``.
+
+    The start and end models of a row (and every row) are independent trainings. With
+    ``workers > 1`` they run in that many forked processes with ``threads`` torch threads
+    each, longest first: on a CPU, several one-thread trainings side by side give more
+    throughput than one training on every core, and far more than several multi-threaded
+    ones competing for the same cores. A job trains the same way in any process (same seed,
+    same clips), so the rows do not depend on which worker ran them; its numbers can differ
+    in the last bits from a run with another thread count. ``workers=1`` trains in this
+    process with its thread setting, one job after the other.
+    """
+    specs = list(specs)
+    for spec in specs:
+        _check(spec)
+    jobs = sorted(_jobs(specs), key=lambda j: -_cost(specs[j[0]], j[1]))
+    done: dict[int, dict[str, dict]] = {i: {} for i in range(len(specs))}
+    if workers <= 1 or len(jobs) == 1:
+        from semstruct.core.progress import tqdm
+
+        for i, task in tqdm(jobs, desc="Table 6.1 models", disable=not progress, leave=False):
+            done[i][task] = _run_job(specs[i], task, sets, settings, False)
+    else:
+        from semstruct.core.progress import tqdm
+
+        _SHARED.update(specs=specs, sets=sets, settings=settings)
+        try:
+            context = multiprocessing.get_context("fork")
+            with context.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(threads,)) as pool:
+                for (i, task), result in tqdm(pool.imap_unordered(_worker, jobs), total=len(jobs), desc="Table 6.1 models",
+                                              disable=not progress, leave=False):
+                    done[i][task] = result
+        finally:
+            _SHARED.clear()
+    return {spec.name: _assemble(spec, done[i]) for i, spec in enumerate(specs)}

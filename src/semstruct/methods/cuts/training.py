@@ -21,6 +21,7 @@ from __future__ import annotations
 import bisect
 import copy
 import dataclasses
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -38,6 +39,7 @@ from semstruct.methods.cuts.features import (
     assemble_inputs,
     canonical_channels,
     collate,
+    expand_source,
     input_channels,
     to_device,
 )
@@ -52,9 +54,13 @@ __all__ = [
     "TrainHistory",
     "ContrastiveHistory",
     "accuracy",
+    "correctness",
     "train_classifier",
     "train_contrastive",
     "curriculum",
+    "lr_factor",
+    "make_optimizer",
+    "OPTIMIZERS",
 ]
 
 Clip = dict
@@ -249,6 +255,23 @@ def _evaluate(
     return loss_sum / len(items), correct / len(items)
 
 
+@torch.no_grad()
+def correctness(model: CutModel, clips: Sequence[Clip], *, batch_size: int = 16, positive_class: int = 1) -> np.ndarray:
+    """Per-clip correctness ``(len(clips),) bool`` of ``model`` (eval mode): the predicted class
+    (argmax of the logits) matches the target, a clip counting as positive when its soft
+    target is at least 0.5. See :func:`accuracy` for ``positive_class``."""
+    model.eval()
+    device = next(model.parameters()).device
+    out = np.zeros(len(clips), bool)
+    for idx in _batches(len(clips), batch_size, None):
+        batch = to_device(collate([clips[i] for i in idx]), device)
+        logits, target = model(batch), batch["target"]
+        predicted = logits.argmax(1)
+        hit = predicted == target.argmax(1) if target.ndim == 2 else (predicted == positive_class) == _is_positive(target)
+        out[idx] = hit.cpu().numpy()
+    return out
+
+
 def accuracy(model: CutModel, clips: Sequence[Clip], *, batch_size: int = 16, positive_class: int = 1) -> float:
     """Fraction of ``clips`` whose predicted class (argmax of the logits, eval mode) matches
     the target, a clip counting as positive when its soft target is at least 0.5 (Table 6.1).
@@ -265,6 +288,48 @@ def _early_stopping_step(val_loss: float, best: float, wait: int) -> tuple[bool,
     return (True, 0) if val_loss < best else (False, wait + 1)
 
 
+def lr_factor(step: int, total_steps: int, warmup_steps: int) -> float:
+    """Learning-rate multiplier at optimiser ``step`` (0-based) of ``total_steps``: a linear warm-up
+    over ``warmup_steps``, then a half-cosine decay to zero at ``total_steps``.
+
+    From scratch, a batch-normalised 3D ResNet takes the full rate badly in its first
+    steps (eval-mode losses in the hundreds while the running statistics chase the
+    weights); the decay lets the last epochs settle, so early stopping compares the
+    validation losses of converging weights instead of noisy ones.
+    """
+    if total_steps <= 0:
+        return 1.0
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    progress = (step - warmup_steps) / max(1, total_steps - warmup_steps)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+
+OPTIMIZERS = ("sgd", "adamw")
+"""Optimisers of :func:`train_classifier` and :func:`train_contrastive`."""
+
+
+def make_optimizer(name: str, params, *, lr: float, momentum: float) -> torch.optim.Optimizer:
+    """SGD with momentum (§6.4.3) or AdamW (``betas=(momentum, 0.999)``, weight decay 0.01).
+
+    §6.4.3 trains with SGD at learning rate 0.1 on 2.85 M clips. At a few hundred clips and
+    a few hundred steps, SGD's fitting loss here stays at or above chance (0.75–0.9 at
+    0.01 with momentum 0.9) and its eval-mode loss blows up at 0.05; AdamW's per-weight
+    step sizes fit in the same steps, which is what the CPU profiles use.
+    """
+    params = list(params)
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=lr, momentum=momentum)
+    if name == "adamw":
+        return torch.optim.AdamW(params, lr=lr, betas=(momentum, 0.999), weight_decay=0.01)
+    raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {name!r}")
+
+
+def _set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+
+
 def train_classifier(
     model: CutModel,
     train_clips: Sequence[Clip],
@@ -273,6 +338,7 @@ def train_classifier(
     epochs: int,
     lr: float = 0.1,
     momentum: float = 0.9,
+    optimizer: str = "sgd",
     batch_size: int = 8,
     patience: int = 3,
     seed: int = 0,
@@ -298,9 +364,9 @@ def train_classifier(
     if not train_clips or not val_clips:
         raise ValueError("train_clips and val_clips must be non-empty")
     params = model.r3d.fc.parameters() if linear_probe else model.parameters()
-    optimizer = torch.optim.SGD(params, lr=lr, momentum=momentum)
+    opt_name, optimizer = optimizer, make_optimizer(optimizer, params, lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
-    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience,
+    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience,
               "seed": seed, "linear_probe": linear_probe}
     # The key takes the weights before the input statistics are fitted and the clips before the
     # probe embeds them: both are float reductions whose last bits follow the thread count.
@@ -324,10 +390,12 @@ def train_classifier(
     forward: Callable = (lambda batch: trained(batch["features"])) if linear_probe else trained  # noqa: E731
     device = run.device
     bar = tqdm(range(last_epoch + 1, epochs), desc="probe" if linear_probe else "xe", disable=not progress, leave=False)
+    steps_per_epoch = math.ceil(len(train_clips) / batch_size)
     for epoch in bar:
         model.eval() if linear_probe else model.train()
         loss_sum, correct = 0.0, 0
-        for idx in _batches(len(train_clips), batch_size, generator):
+        for k, idx in enumerate(_batches(len(train_clips), batch_size, generator)):
+            _set_lr(optimizer, lr * lr_factor(epoch * steps_per_epoch + k, epochs * steps_per_epoch, steps_per_epoch))
             mine = idx[run.shard(len(idx))]
             batch = to_device(collate([train_clips[i] for i in mine]), device)
             with run.autocast():
@@ -365,7 +433,7 @@ def _jitter(rgb: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
 def _resample(source: dict[str, torch.Tensor], indices: np.ndarray) -> dict[str, torch.Tensor]:
     """Take frames ``indices`` of a clip's source window (time is axis 1 of rgb/flow, 0 of labels)."""
     idx = torch.as_tensor(indices)
-    return {k: v.index_select(0 if k == "labels" else 1, idx) for k, v in source.items()}
+    return expand_source({k: v.index_select(0 if k == "labels" else 1, idx) for k, v in source.items()})
 
 
 def _view(clip: Clip, rng: np.random.Generator, resample: bool) -> dict[str, torch.Tensor]:
@@ -463,6 +531,7 @@ def train_contrastive(
     epochs: int,
     lr: float = 0.1,
     momentum: float = 0.9,
+    optimizer: str = "sgd",
     batch_size: int = 8,
     patience: int = 3,
     seed: int = 0,
@@ -497,10 +566,10 @@ def train_contrastive(
     clips_for: Callable[[int], Sequence[Clip]] = train_clips if callable(train_clips) else (lambda _: train_clips)
     head = ProjectionHead(model.r3d.feat_dim, projection_dim)
     params = [p for name, p in model.named_parameters() if not name.startswith("r3d.fc.")]
-    optimizer = torch.optim.SGD([*params, *head.parameters()], lr=lr, momentum=momentum)
+    opt_name, optimizer = optimizer, make_optimizer(optimizer, [*params, *head.parameters()], lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "batch_size": batch_size, "patience": patience, "seed": seed,
+    config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience, "seed": seed,
               "temperature": temperature, "projection_dim": projection_dim, "temporal_augmentation": temporal_augmentation}
     run = TrainingRun("cut_supcon", config, (_distinct_pools(clips_for, epochs), val_clips), code=__name__)
     run.track(modules={"model": model, "head": head}, optimizers={"sgd": optimizer}, generators={"batches": generator},
@@ -513,7 +582,7 @@ def train_contrastive(
         clips = clips_for(max(last_epoch, 0))
     else:
         last_epoch, clips = _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val_clips, history, saved,
-                                      epochs=epochs, batch_size=batch_size, patience=patience, seed=seed,
+                                      epochs=epochs, batch_size=batch_size, lr=lr, patience=patience, seed=seed,
                                       temporal_augmentation=temporal_augmentation, temperature=temperature,
                                       progress=progress, start=last_epoch + 1)
         run.finish(last_epoch, {"history": dataclasses.asdict(history)})
@@ -524,6 +593,7 @@ def train_contrastive(
         epochs=epochs if probe_epochs is None else probe_epochs,
         lr=lr,
         momentum=momentum,
+        optimizer=opt_name,
         batch_size=batch_size,
         patience=patience,
         seed=seed,
@@ -538,7 +608,7 @@ def _contrastive_history(saved: dict) -> ContrastiveHistory:
     return ContrastiveHistory(**{**saved, "probe": TrainHistory(**saved["probe"])})
 
 
-def _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val_clips, history, saved, *, epochs, batch_size,
+def _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val_clips, history, saved, *, epochs, batch_size, lr,
                      patience, seed, temporal_augmentation, temperature, progress, start) -> tuple[int, Sequence[Clip]]:
     """Epochs ``start …`` of :func:`train_contrastive`'s stage 1; restores the best backbone.
 
@@ -553,7 +623,9 @@ def _fit_contrastive(run, model, head, optimizer, generator, rng, clips_for, val
         clips = clips_for(epoch)
         project.train()
         loss_sum = 0.0
-        for idx in _batches(len(clips), batch_size, generator):
+        steps_per_epoch = math.ceil(len(clips) / batch_size)
+        for k, idx in enumerate(_batches(len(clips), batch_size, generator)):
+            _set_lr(optimizer, lr * lr_factor(epoch * steps_per_epoch + k, epochs * steps_per_epoch, steps_per_epoch))
             with run.autocast():
                 loss = _supcon_batch(trained, [clips[i] for i in idx], rng, temporal_augmentation, temperature, run)
             run.step(loss, optimizer)
