@@ -492,7 +492,7 @@ ch6_cuts:
   clip_seconds: [4.0, 10.0]
   n_clips: [4, 6]
   editor_noise: 0.1
-  test_fraction: 0.3
+  test_fraction: 0.4
   val_fraction: 0.3
   negatives_per_cut: 1.0
   negative_distance_s: 2.0
@@ -501,7 +501,7 @@ ch6_cuts:
   width: 0.25
   stem_pool: true
   workers: 0
-  epochs: 12
+  epochs: 8
   patience: 3
   batch_size: 16
   lr: 0.001

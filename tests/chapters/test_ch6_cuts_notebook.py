@@ -9,6 +9,7 @@ from ledger import check_ledger
 
 from semstruct.methods.cuts.scoring import load_cut_models
 from semstruct.methods.cuts.table import TABLE_6_1
+from semstruct.stats import combine, paired
 from semstruct.viz.blueprint import recorded_views, views_without_data
 from semstruct.viz.recording import entity_paths
 
@@ -32,22 +33,29 @@ def test_claims_are_decided_by_the_measured_numbers(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert set(claims) == {
         "contrastive_generalizes", "temporal_augmentation_helps", "flow_and_labels_help",
-        "separate_beat_3way", "scores_peak_at_boundary", "peaks_agree_with_ground_truth",
+        "separate_beat_3way", "proposed_beats_baseline", "scores_peak_at_boundary", "peaks_agree_with_ground_truth",
     }
-    # separate vs 3-way, recomputed from Table 6.1 and the clip counts: Agresti–Caffo interval of each task's
-    # test-accuracy difference must lie above 0 on both tasks
+    # Rows are compared paired on the same test clips: recompute two claims from the per-clip correctness
+    # and Table 6.1, through the one significance module.
     table = pd.read_csv(out / "tables" / "table_6_1.csv", index_col=0)
+    correct = pd.read_csv(out / "tables" / "test_clip_correct.csv", index_col=[0, 1])
     clips = json.loads((out / "metrics.json").read_text())["clips"]
-    parts = []
+    names = [s.name for s in TABLE_6_1]
     for task in ("start", "end"):
-        n = clips[f"{task}_test"]
-        a, b = (table.loc[TABLE_6_1[i].name, f"{task} test"] for i in (0, 1))
-        pa, pb = (a * n + 1) / (n + 2), (b * n + 1) / (n + 2)
-        half = 1.96 * np.sqrt(pa * (1 - pa) / (n + 2) + pb * (1 - pb) / (n + 2))
-        parts.append("reproduced" if pa - pb - half > 0 else "contradicted" if pa - pb + half < 0 else "inconclusive")
-    expected = "reproduced" if parts == ["reproduced"] * 2 else "contradicted" if "contradicted" in parts else "inconclusive"
-    assert claims["separate_beat_3way"]["verdict"] == expected
-    assert "not people" in claims["peaks_agree_with_ground_truth"]["note"]
+        assert len(correct.loc[task]) == clips[f"{task}_test"]
+        for name in names:
+            assert correct.loc[task, name].mean() == pytest.approx(table.loc[name, f"{task} test"])
+    for claim, (row, reference) in (("separate_beat_3way", (0, 1)), ("proposed_beats_baseline", (9, 0))):
+        parts = [paired(correct.loc[t, names[row]].to_numpy(float), correct.loc[t, names[reference]].to_numpy(float), "higher")
+                 for t in ("start", "end")]
+        assert claims[claim]["verdict"] == combine(parts), claim
+    assert claims["proposed_beats_baseline"]["paper"] == {"start": {"RGB XE (baseline)": 58.97, "proposed": 87.51},
+                                                          "end": {"RGB XE (baseline)": 58.85, "proposed": 79.84}}
+    peaks = claims["peaks_agree_with_ground_truth"]
+    assert "not people" in peaks["note"]
+    if any(v["pairs"] == 0 for v in peaks["measured"].values() if isinstance(v, dict) and "pairs" in v):
+        # No peak/valley pairs: the run could not test the claim (undecided), not a failure to reproduce it.
+        assert peaks["reproduced"] is None and peaks["verdict"] == "inconclusive"
 
 
 def test_fig_6_6_csv_and_figures(out):

@@ -33,7 +33,7 @@ class Ch6CutsParams(ChapterParams):
         default_factory=lambda: [4, 6], min_length=2, max_length=2, description="shots per edited video"
     )
     editor_noise: Probability = Field(0.1, description="share of the editor's boundaries placed at random")
-    test_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="videos held out for testing")
+    test_fraction: float = Field(0.4, gt=0.0, lt=1.0, description="videos held out for testing")
     val_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="training videos used for early stopping")
     negatives_per_cut: float = Field(1.0, gt=0.0, description="negative clips per detected cut")
     negative_distance_s: float = Field(2.0, ge=0.0, description="negatives keep this far from cuts (N of §6.4.1)")
@@ -44,7 +44,7 @@ class Ch6CutsParams(ChapterParams):
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
     )
-    epochs: int = Field(12, ge=1, description="epoch budget; the learning rate warms up over the first and decays to 0 at the last")
+    epochs: int = Field(8, ge=1, description="epoch budget; the learning rate warms up over the first and decays to 0 at the last")
     patience: int = Field(3, ge=1, description="early stopping patience (§6.4.3)")
     batch_size: int = Field(16, ge=2)
     lr: float = Field(0.001, gt=0.0, description="peak learning rate (paper: SGD at 0.1)")

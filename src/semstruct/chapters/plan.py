@@ -117,15 +117,15 @@ def _cut_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
     import torch
 
     from semstruct.methods.cuts.table import TABLE_6_1, TASKS
-    from semstruct.methods.cuts.training import CutModel
+    from semstruct.methods.cuts.training import CutModel, make_optimizer
     from semstruct.nn.losses import soft_cross_entropy
     from semstruct.nn.training_run import TrainingRun
 
     torch.manual_seed(0)
-    model = CutModel(("rgb", "flow", "mask"), width=params.width)
+    model = CutModel(("rgb", "flow", "mask"), width=params.width, stem_pool=params.stem_pool)
     run = TrainingRun("plan_r3d", {}, code=__name__, runtime=replace(runtime, checkpoints=None))
     trained = run.distributed(model)
-    optimizer = torch.optim.SGD(model.parameters(), lr=params.lr, momentum=params.momentum)
+    optimizer = make_optimizer(params.optimizer, model.parameters(), lr=params.lr, momentum=params.momentum)
     b, t, s = params.batch_size, 16, params.size
     batch = {"rgb": torch.rand(b, 3, t, s, s), "flow": torch.randn(b, 2, t, s, s), "labels": torch.randint(0, 80, (b, t, s, s)),
              "target": (torch.arange(b) % 2).float()}
