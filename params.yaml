@@ -483,7 +483,7 @@ ch7_omniplane:
 # Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
 ch6_cuts:
   seed: 0
-  n_videos: 96
+  n_videos: 72
   takes_per_video: 2
   take_seconds: 30.0
   fps: 16.0
@@ -501,7 +501,7 @@ ch6_cuts:
   width: 0.25
   stem_pool: true
   workers: 0
-  epochs: 8
+  epochs: 6
   patience: 3
   batch_size: 16
   lr: 0.001

@@ -20,7 +20,7 @@ __all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings", "row_wor
 class Ch6CutsParams(ChapterParams):
     """Chapter 6: learning where to cut from (simulated) edited videos."""
 
-    n_videos: int = Field(96, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
+    n_videos: int = Field(72, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
     takes_per_video: int = Field(2, ge=1, description="raw takes the editor cuts each video from")
     take_seconds: float = Field(30.0, ge=10.0, description="length of a raw take, seconds")
     fps: float = Field(16.0, gt=8.0, le=60.0, description="frame rate of the footage (> 8 so TA can resample)")
@@ -44,7 +44,7 @@ class Ch6CutsParams(ChapterParams):
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
     )
-    epochs: int = Field(8, ge=1, description="epoch budget; the learning rate warms up over the first and decays to 0 at the last")
+    epochs: int = Field(6, ge=1, description="epoch budget; the learning rate warms up over the first and decays to 0 at the last")
     patience: int = Field(3, ge=1, description="early stopping patience (§6.4.3)")
     batch_size: int = Field(16, ge=2)
     lr: float = Field(0.001, gt=0.0, description="peak learning rate (paper: SGD at 0.1)")
