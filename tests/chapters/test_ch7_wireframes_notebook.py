@@ -19,6 +19,9 @@ CLAIMS = {
     "bt_svd_agree",
     "raters_low_positive_agreement",
     "iou_beats_wed_on_corrupted",
+    "fig7_6_iou_keeps_order",
+    "iou_beats_wed_on_mixed",
+    "iou_aligns_with_experts",
 }
 METRICS = ["corner_f1", "edge_f1", "wed", "edge_chamfer_nn", "edge_chamfer_mutual", "edge_chamfer_hungarian",
            "spectral", "hausdorff", "sap", "edge_iou", "hss"]
@@ -34,12 +37,18 @@ def test_claims_ledger_is_complete_and_decided_by_code(out):
     assert {c["id"] for c in claims} == CLAIMS
     by_id = check_ledger(claims)
     assert all(isinstance(c["reproduced"], bool) for c in claims)
-    v1 = by_id["svd_rank1"]["measured"]
-    assert by_id["svd_rank1"]["verdict"] == ("reproduced" if v1 >= 0.85 else "contradicted")
-    iou = by_id["iou_beats_wed_on_corrupted"]["measured"]
-    if by_id["iou_beats_wed_on_corrupted"]["verdict"] == "reproduced":
-        assert iou["edge_iou"] > iou["wed"]
-    assert "simulated" in by_id["svd_rank1"]["note"]
+    rank1 = by_id["svd_rank1"]
+    v1 = rank1["measured"]["v1"]
+    assert rank1["verdict"] != ("contradicted" if v1 > 0.85 else "reproduced")  # the interval is around v1 - 0.85
+    assert 0.0 <= rank1["measured"]["v1 of the zero-filled SVD (for comparison)"] <= 1.0
+    assert "observed" in rank1["note"] and "simulated" in rank1["note"]
+    assert rank1["sizing"][""]["paper_effect"] == pytest.approx(0.05)
+    for pool in ("corrupted", "mixed"):
+        iou = by_id[f"iou_beats_wed_on_{pool}"]["measured"]
+        if by_id[f"iou_beats_wed_on_{pool}"]["verdict"] == "reproduced":
+            assert iou["edge_iou"] > iou["wed"]
+    assert set(by_id["iou_aligns_with_experts"]["measured"]["effect"]) == {"corrupted", "mixed"}
+    assert by_id["fig7_6_iou_keeps_order"]["paper"]["sampled edge point IoU"]["WF2"] == 0.81
 
 
 def test_metrics_json_has_every_section_and_metric(out):
@@ -101,8 +110,9 @@ def test_real_data_path_reads_rankings_csv_and_wireframes_dir(smoke_repo, tmp_pa
     out = repo / "reports" / "ch7_wireframes"
     claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
     assert "real rankings from" in claims["bt_svd_agree"]["note"]
-    assert claims["iou_beats_wed_on_corrupted"]["reproduced"] is None
-    assert claims["iou_beats_wed_on_corrupted"]["verdict"] == "inconclusive"
+    for untested in ("iou_beats_wed_on_corrupted", "iou_beats_wed_on_mixed", "iou_aligns_with_experts"):
+        assert claims[untested]["reproduced"] is None
+        assert claims[untested]["verdict"] == "inconclusive"
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["alignment_real"]) == set(METRICS)
     # the same rankings give the same consensus as the simulated run they came from

@@ -4,6 +4,7 @@ import json
 
 VERDICTS = {"reproduced", "contradicted", "inconclusive"}
 FIELDS = {"id", "ref", "claim", "paper", "measured", "reproduced", "verdict", "note"}
+OPTIONAL = {"sizing"}  # the paper's effect against the detectable one, where the claim gives it
 
 
 def check_ledger(claims: list[dict]) -> dict[str, dict]:
@@ -13,7 +14,7 @@ def check_ledger(claims: list[dict]) -> dict[str, dict]:
     detect; an untested one (``reproduced`` null) says why in its note. Returns the claims by id.
     """
     for c in claims:
-        assert set(c) == FIELDS, f"{c.get('id')}: fields {sorted(c)}"
+        assert FIELDS <= set(c) <= FIELDS | OPTIONAL, f"{c.get('id')}: fields {sorted(c)}"
         assert c["verdict"] in VERDICTS, f"{c['id']}: verdict {c['verdict']!r}"
         if c["reproduced"] is None:
             assert c["verdict"] == "inconclusive" and c["note"], c["id"]

@@ -12,9 +12,12 @@ from scipy.stats import spearmanr
 from semstruct.stats.preferences import (
     SVDAnalysis,
     bradley_terry,
+    first_factor_share,
     per_rater_bradley_terry,
     rater_agreement,
     ratings_matrix,
+    ratings_observed,
+    sparse_factor_analysis,
     svd_analysis,
     triplets_to_pairs,
 )
@@ -249,3 +252,64 @@ def test_rater_agreement_restricted_to_seen_items():
     assert result.pairwise[0, 1] == pytest.approx(-1.0)
     assert result.pairwise[0, 1] == result.pairwise[1, 0]
     assert np.all(np.isfinite(result.with_consensus))
+
+
+def _rank_one_with_holes(seed=0, n=40, m=7, keep=0.45):
+    rng = np.random.default_rng(seed)
+    u, v = rng.normal(size=n), rng.uniform(0.5, 2.0, size=m)
+    observed = rng.random((n, m)) < keep
+    observed[np.arange(n), rng.integers(0, m, n)] = True  # every row seen at least once
+    return np.outer(u, v), observed, u
+
+
+def test_sparse_factor_analysis_finds_rank_one_through_holes_where_zero_filling_does_not():
+    R, observed, u = _rank_one_with_holes()
+    zero_filled = svd_analysis(np.where(observed, R, 0.0))
+    assert zero_filled.variance_explained[0] < 0.8  # the invented zeros hide the rank-1 structure
+    result = sparse_factor_analysis(np.where(observed, R, 99.0), observed)  # unobserved values are ignored
+    assert result.method == "observed-entries ALS"
+    assert result.variance_explained[0] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(result.variance_explained[1:] < 1e-9)
+    assert result.rows_used == int((observed.sum(axis=1) >= 2).sum())
+    assert spearman(result.scores, u) == pytest.approx(1.0)  # every row, the single-rater ones by projection
+    assert first_factor_share(R, observed) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_sparse_factor_analysis_of_a_complete_matrix_is_the_svd():
+    R = np.random.default_rng(3).uniform(-1, 1, size=(25, 6))
+    sparse, svd = sparse_factor_analysis(R, np.ones(R.shape, bool)), svd_analysis(R)
+    np.testing.assert_allclose(sparse.variance_explained, svd.variance_explained, atol=1e-9)
+    np.testing.assert_allclose(sparse.singular_values, svd.singular_values, atol=1e-9)
+    np.testing.assert_allclose(sparse.scores, svd.scores, atol=1e-6)
+    assert sparse.ratio_12 == pytest.approx(svd.ratio_12)
+
+
+def test_sparse_factor_analysis_of_noise_is_far_from_rank_one():
+    rng = np.random.default_rng(5)
+    R = rng.uniform(-1, 1, size=(60, 8))
+    observed = rng.random(R.shape) < 0.6
+    result = sparse_factor_analysis(R, observed)
+    assert result.variance_explained[0] < 0.5
+    assert result.variance_explained.sum() <= 1.0 + 1e-12
+
+
+def test_first_factor_share_counts_distinct_raters_of_a_resample():
+    R, observed, _ = _rank_one_with_holes(seed=1)
+    noisy = R + np.random.default_rng(2).normal(scale=0.5, size=R.shape)
+    # the same raters twice: a row seen by one rater is still seen by one rater
+    doubled, doubled_seen = np.hstack([noisy, noisy]), np.hstack([observed, observed])
+    ids = np.tile(np.arange(R.shape[1]), 2)
+    assert first_factor_share(doubled, doubled_seen, rater_ids=ids) == pytest.approx(first_factor_share(noisy, observed), abs=1e-6)
+
+
+def test_ratings_observed_marks_rated_entries():
+    df = table([("r2", "A", "B", "C", "abc"), ("r1", "B", "C", "D", "bca")])
+    seen = ratings_observed(df, ["A", "B", "C", "D", "E"])
+    np.testing.assert_array_equal(seen, [[False, True], [True, True], [True, True], [True, False], [False, False]])
+
+
+def test_sparse_factor_analysis_rejects_unfittable_input():
+    with pytest.raises(ValueError, match="at least 2 raters"):
+        sparse_factor_analysis(np.ones((3, 2)), np.eye(3, 2, dtype=bool))
+    with pytest.raises(ValueError, match="same|one shape"):
+        sparse_factor_analysis(np.ones((3, 2)), np.ones((2, 3), bool))

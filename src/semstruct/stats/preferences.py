@@ -10,7 +10,12 @@ factor per solution in two ways:
 * the SVD of the ratings matrix ``R`` (one row per solution, one column per rater,
   values in [-1, 1]), Eq. (7.12) ``R = U Sigma V^T``, with the variance explained per
   factor of Eq. (7.13) ``v_i = sigma_i^2 / sum_j sigma_j^2`` -- :func:`ratings_matrix`
-  and :func:`svd_analysis`.
+  and :func:`svd_analysis` for a complete matrix, and for the sparse one that triplet
+  rankings give (a rater sees only some solutions) :func:`ratings_observed` and
+  :func:`sparse_factor_analysis`, a factorisation fitted on the observed entries only
+  (the dissertation's "sparse matrix factorization approach based on the SVD"): filling the
+  unseen entries with 0 would invent ratings and keep R far from rank 1 however well the
+  raters agree.
 """
 
 from __future__ import annotations
@@ -255,8 +260,9 @@ def ratings_matrix(triplets_df: pd.DataFrame, items: Sequence[str]) -> np.ndarra
     ``R[i, r] = (wins - losses) / comparisons`` of item i among the pairs implied by
     rater r's triplets (best of a triplet scores +1, middle 0, worst -1, averaged over
     the rater's triplets containing i), so ``R`` lies in [-1, 1]. The matrix is sparse:
-    an item the rater never saw gets 0, which is indistinguishable from an item with
-    as many wins as losses.
+    an item the rater never saw gets 0 here, which is indistinguishable from an item with
+    as many wins as losses; :func:`ratings_observed` says which entries were rated, and
+    :func:`sparse_factor_analysis` factors R on those entries only.
 
     Parameters
     ----------
@@ -282,6 +288,22 @@ def ratings_matrix(triplets_df: pd.DataFrame, items: Sequence[str]) -> np.ndarra
     return np.divide(net, seen, out=np.zeros(shape), where=seen > 0)
 
 
+def ratings_observed(triplets_df: pd.DataFrame, items: Sequence[str]) -> np.ndarray:
+    """Which entries of :func:`ratings_matrix` a rater actually rated.
+
+    Returns
+    -------
+    np.ndarray
+        (n_items, n_raters) bool, True where rater r ranked item i in at least one triplet;
+        rows and columns as in :func:`ratings_matrix`.
+    """
+    pairs, rater, raters = _indexed_pairs(triplets_df, items)
+    seen = np.zeros((len(items), len(raters)), dtype=bool)
+    seen[pairs[:, 0], rater] = True
+    seen[pairs[:, 1], rater] = True
+    return seen
+
+
 @dataclass(frozen=True)
 class SVDAnalysis:
     """SVD of a ratings matrix, Eqs. (7.12)-(7.13).
@@ -298,12 +320,19 @@ class SVDAnalysis:
     scores : np.ndarray
         (n_items,) first left singular vector (unit norm), signed so that it
         correlates positively with the row means of R; higher is better.
+    method : str
+        ``"svd"`` (complete matrix, :func:`svd_analysis`) or ``"observed-entries ALS"``
+        (:func:`sparse_factor_analysis`).
+    rows_used : int
+        rows of R the factors were fitted on (all of them for ``"svd"``).
     """
 
     singular_values: np.ndarray
     variance_explained: np.ndarray
     ratio_12: float
     scores: np.ndarray
+    method: str = "svd"
+    rows_used: int = -1
 
 
 def svd_analysis(R: np.ndarray) -> SVDAnalysis:
@@ -347,6 +376,149 @@ def svd_analysis(R: np.ndarray) -> SVDAnalysis:
         variance_explained=energy / energy.sum(),
         ratio_12=ratio,
         scores=u,
+        rows_used=R.shape[0],
+    )
+
+
+def _rank1_observed(R: np.ndarray, W: np.ndarray, max_iter: int = 1000, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares rank-1 fit ``u v^T`` of R on the entries where ``W`` is 1, by alternating least squares.
+
+    Started from the first singular pair of the zero-filled matrix (for a complete matrix that
+    is already the optimum, by Eckart--Young); each half-step is the exact least-squares
+    solve for one factor given the other, so the observed residual never increases.
+    """
+    RW = R * W
+    _, _, Vt = np.linalg.svd(RW, full_matrices=False)
+    v = Vt[0].copy()
+    previous = np.inf
+    for _ in range(max_iter):
+        u = np.divide(RW @ v, W @ (v * v), out=np.zeros(R.shape[0]), where=(W @ (v * v)) > 0)
+        v = np.divide(RW.T @ u, W.T @ (u * u), out=np.zeros(R.shape[1]), where=(W.T @ (u * u)) > 0)
+        residual = float(np.sum(W * (R - np.outer(u, v)) ** 2))
+        if np.isfinite(previous) and previous - residual <= tol * max(previous, 1e-300):
+            break
+        previous = residual
+    return u, v
+
+
+def first_factor_share(R: np.ndarray, observed: np.ndarray, min_raters: int = 2, rater_ids: np.ndarray | None = None) -> float:
+    """Share of the observed ratings' energy explained by one factor: ``v_1`` of :func:`sparse_factor_analysis`, alone.
+
+    ``rater_ids`` (one per column) names the rater behind each column when columns repeat
+    (a bootstrap resample of raters): a row counts the distinct raters that saw it.
+    """
+    R, W, _ = _observed_rows(R, observed, min_raters, rater_ids)
+    u, v = _rank1_observed(R, W)
+    total = float(np.sum(W * R * R))
+    return 1.0 - float(np.sum(W * (R - np.outer(u, v)) ** 2)) / total
+
+
+def _observed_rows(R, observed, min_raters, rater_ids=None):
+    R = np.asarray(R, dtype=np.float64)
+    W = np.asarray(observed, dtype=bool)
+    if R.ndim != 2 or R.size == 0 or W.shape != R.shape:
+        raise ValueError(f"R and observed must be non-empty 2-D arrays of one shape, got {R.shape} and {W.shape}")
+    if not np.all(np.isfinite(R[W])):
+        raise ValueError("R must be finite where observed")
+    if rater_ids is None:
+        distinct = W.sum(axis=1)
+    else:
+        ids = np.unique(np.asarray(rater_ids), return_inverse=True)[1]
+        per_id = np.zeros((R.shape[0], ids.max() + 1), dtype=bool)
+        for column, k in enumerate(ids):
+            per_id[:, k] |= W[:, column]
+        distinct = per_id.sum(axis=1)
+    rows = distinct >= min_raters
+    if not rows.any():
+        raise ValueError(f"no row of R is observed by at least {min_raters} raters; there is no shared factor to fit")
+    Wf = W[rows].astype(np.float64)
+    Rf = np.where(W[rows], R[rows], 0.0)
+    if not np.any(Wf * Rf):
+        raise ValueError("R is all zeros where observed; there is no factor to explain")
+    return Rf, Wf, rows
+
+
+def sparse_factor_analysis(R: np.ndarray, observed: np.ndarray, min_raters: int = 2) -> SVDAnalysis:
+    r"""Eqs. (7.12)--(7.13) on a ratings matrix with unobserved entries, fitted on the observed entries only.
+
+    Factor ``j`` is the least-squares rank-1 fit :math:`u_j v_j^T` (alternating least
+    squares, :func:`_rank1_observed`) of what factors ``1 .. j-1`` left of R on the observed
+    entries :math:`\Omega`; its energy is the drop of the observed residual
+    :math:`e_j = \lVert P_\Omega(E_{j-1})
+Vert^2 - \lVert P_\Omega(E_j)
+Vert^2` and its share
+    :math:`v_j = e_j / \lVert P_\Omega(R)
+Vert^2`, the analogue of Eq. (7.13). For a complete
+    matrix this is the SVD exactly (:math:`e_j = \sigma_j^2`); for a rank-1 matrix with holes
+    :math:`v_1 = 1` whatever the holes (as long as the observed pattern connects the rows), where
+    the SVD of the zero-filled matrix gives less. The shares sum to the part of the observed
+    energy that ``n_raters`` rank-1 terms explain (1 for a complete matrix).
+
+    Rows observed by fewer than ``min_raters`` raters are left out of the fit: any factor fits
+    a row with one entry exactly, so such rows would count as agreement they cannot show.
+    Their score is the least-squares projection of their entries on the fitted rater factor
+    (0 for a row nobody rated).
+
+    Parameters
+    ----------
+    R : np.ndarray
+        (n_items, n_raters) ratings (:func:`ratings_matrix`); values where ``observed`` is
+        False are ignored.
+    observed : np.ndarray
+        (n_items, n_raters) bool, the entries actually rated (:func:`ratings_observed`).
+    min_raters : int, optional
+        Raters a row needs to enter the fit.
+
+    Returns
+    -------
+    SVDAnalysis
+        ``singular_values`` :math:`\sqrt{e_j}`, ``variance_explained`` :math:`v_j`,
+        ``ratio_12`` :math:`e_1 / e_2`, ``scores`` the first item factor (unit norm, signed to
+        correlate positively with the observed row means), ``method`` ``"observed-entries ALS"``
+        and ``rows_used``.
+
+    Raises
+    ------
+    ValueError
+        mismatched shapes, non-finite observed ratings, no row with ``min_raters`` raters, or
+        all observed ratings 0.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    Rf, Wf, rows = _observed_rows(R, observed, min_raters)
+    total = float(np.sum(Wf * Rf * Rf))
+    residual, energies, first = Rf.copy(), [], None
+    for _ in range(min(Rf.shape)):
+        before = float(np.sum(Wf * residual * residual))
+        if before <= total * 1e-15:
+            energies.append(0.0)
+            continue
+        u, v = _rank1_observed(residual, Wf)
+        if first is None:
+            first = (u, v)
+        residual = residual - np.outer(u, v)
+        energies.append(max(before - float(np.sum(Wf * residual * residual)), 0.0))
+    energy = np.array(energies)
+    u, v = first
+    W = np.asarray(observed, dtype=bool)
+    Rz = np.where(W, R, 0.0)
+    denominator = W.astype(np.float64) @ (v * v)
+    scores = np.divide(Rz @ v, denominator, out=np.zeros(R.shape[0]), where=denominator > 0)
+    scores[rows] = u
+    norm = np.linalg.norm(scores)
+    scores = scores / norm if norm > 0 else scores
+    counts = W.sum(axis=1)
+    means = np.divide(Rz.sum(axis=1), counts, out=np.zeros(R.shape[0]), where=counts > 0)
+    covariance = float(scores @ (means - means.mean()))
+    if covariance < 0 or (covariance == 0 and scores[np.argmax(np.abs(scores))] < 0):
+        scores = -scores
+    ratio = float(energy[0] / energy[1]) if len(energy) > 1 and energy[1] > 0 else float("inf")
+    return SVDAnalysis(
+        singular_values=np.sqrt(energy),
+        variance_explained=energy / total,
+        ratio_12=ratio,
+        scores=scores,
+        method="observed-entries ALS",
+        rows_used=int(rows.sum()),
     )
 
 

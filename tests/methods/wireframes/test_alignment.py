@@ -51,7 +51,13 @@ def test_consensus_of_a_noise_free_panel_recovers_the_quality_order():
     aligned = alignment_table(result.bt.to_frame("bt"), quality, table)
     assert aligned.loc["bt", ("p", "spearman")] == pytest.approx(1.0)
     assert result.bt_svd_spearman > 0.8
-    assert result.svd.variance_explained.sum() == pytest.approx(1.0)
+    assert result.svd.method == "observed-entries ALS"
+    assert result.svd.variance_explained.sum() <= 1.0 + 1e-12
+    # noise-free raters agree: one factor explains most of the observed ratings, at least as much as the zero-filled SVD says
+    from semstruct.stats.preferences import svd_analysis
+
+    assert result.svd.variance_explained[0] > 0.9
+    assert result.svd.variance_explained[0] >= svd_analysis(result.ratings).variance_explained[0] - 1e-9
 
 
 def test_intended_order_agreement_counts_exact_orders_and_kendall():

@@ -20,7 +20,8 @@ from semstruct.stats.preferences import (
     SVDAnalysis,
     rater_agreement,
     ratings_matrix,
-    svd_analysis,
+    ratings_observed,
+    sparse_factor_analysis,
 )
 from semstruct.stats.rank_stats import spearman
 from semstruct.types.wireframe_pool import WireframePool
@@ -159,9 +160,12 @@ class ConsensusAnalysis:
     bt : pd.Series
         Bradley–Terry log-abilities of all raters' pooled pairs (Eqs. 7.10–7.11).
     svd : SVDAnalysis
-        the SVD of the ratings matrix (Eqs. 7.12–7.13).
+        the factorisation of the ratings matrix (Eqs. 7.12–7.13) fitted on the observed
+        entries only (:func:`semstruct.stats.preferences.sparse_factor_analysis`): a rater
+        rates only the wireframes of the triplets they were shown, and a zero for every other
+        one would be an invented rating.
     svd_scores : pd.Series
-        the first left singular vector, per item.
+        the first item factor, per item.
     bt_svd_spearman : float
         Ω, the Spearman coefficient between the two rankings.
     agreement : RaterAgreement
@@ -173,13 +177,20 @@ class ConsensusAnalysis:
     svd_scores: pd.Series
     bt_svd_spearman: float
     agreement: RaterAgreement
+    ratings: np.ndarray | None = None
+    observed: np.ndarray | None = None
 
 
 def consensus_analysis(rankings: pd.DataFrame, items: list[str], reg: float) -> ConsensusAnalysis:
-    """Bradley–Terry and SVD consensus of a triplet ranking table over ``items``."""
+    """Bradley–Terry and SVD consensus of a triplet ranking table over ``items``.
+
+    The ratings matrix and its observed-entry mask are kept (``ratings``, ``observed``) so
+    that the factor analysis can be resampled over raters.
+    """
     agreement = rater_agreement(rankings, items, reg)
     bt = pd.Series(agreement.consensus, index=items, name="bt")
-    svd = svd_analysis(ratings_matrix(rankings, items))
+    ratings, observed = ratings_matrix(rankings, items), ratings_observed(rankings, items)
+    svd = sparse_factor_analysis(ratings, observed)
     svd_scores = pd.Series(svd.scores, index=items, name="svd")
     return ConsensusAnalysis(
         bt=bt,
@@ -187,4 +198,6 @@ def consensus_analysis(rankings: pd.DataFrame, items: list[str], reg: float) -> 
         svd_scores=svd_scores,
         bt_svd_spearman=spearman(bt.to_numpy(), svd_scores.to_numpy()),
         agreement=agreement,
+        ratings=ratings,
+        observed=observed,
     )
