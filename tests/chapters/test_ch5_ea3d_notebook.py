@@ -43,15 +43,23 @@ def test_tables_cover_every_method_scene_and_resolution(out):
 
 def test_claims_metrics_meshes_models_and_recording(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
-    assert set(claims) == {"ea3d_beats_dreamfusion_editing", "occupancy_more_consistent_than_raw_masks",
+    assert set(claims) == {"ea3d_beats_dreamfusion_editing", "negative_prompt_strengthens_dreamfusion", "transform_leaves_rest_untouched",
+                           "occupancy_cheaper_than_segmenter", "occupancy_more_consistent_than_raw_masks",
                            "native_resolution_segmentation_suffices", "mask_initialisation_needed"}
-    assert all(c["reproduced"] in (True, False) for c in claims.values())
-    if claims["ea3d_beats_dreamfusion_editing"]["measured"]["scenes"] < 2:  # one scene: no spread, so no verdict either way
-        assert claims["ea3d_beats_dreamfusion_editing"]["verdict"] == "inconclusive"
-    cost = claims["occupancy_more_consistent_than_raw_masks"]["measured"]["gflops_per_query"]
-    assert cost["occupancy network"] < cost["segmenter"]
+    # one run of each DMTet initialisation: no spread, so the claim is recorded as untested
+    assert claims["mask_initialisation_needed"]["reproduced"] is None
+    assert all(c["reproduced"] in (True, False) for k, c in claims.items() if k != "mask_initialisation_needed")
+    for edit_claim in ("ea3d_beats_dreamfusion_editing", "negative_prompt_strengthens_dreamfusion"):
+        if claims[edit_claim]["measured"]["scenes"] < 2:  # one scene: no spread, so no verdict either way
+            assert claims[edit_claim]["verdict"] == "inconclusive"
+    sizing = claims["ea3d_beats_dreamfusion_editing"]["sizing"]
+    assert sizing["CLIP"]["paper_effect"] == pytest.approx(0.3304 - 0.2457) and set(sizing) == {"CLIP", "UP-CLIP"}
+    cost = claims["occupancy_cheaper_than_segmenter"]["measured"]["gflops_per_query"]
+    assert (cost["occupancy network"] < cost["segmenter"]) == (claims["occupancy_cheaper_than_segmenter"]["verdict"] == "reproduced")
+    untouched = claims["transform_leaves_rest_untouched"]
+    assert (untouched["verdict"] == "reproduced") == all(v == 0 for v in untouched["measured"]["changed pixels outside the moved part"].values())
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["claims"] == 4 and 0 <= metrics["iou_3d"] <= 1
+    assert metrics["claims"] == 7 and 0 <= metrics["iou_3d"] <= 1
     for name in ("leaf_ladybug_mug_moved", "leaf_ladybug_mug_replaced", "leaf_ladybug_mug_sequential"):
         mesh = trimesh.load(out / "meshes" / f"{name}.ply", force="mesh")
         assert isinstance(mesh, trimesh.Trimesh) and len(mesh.faces) > 0
