@@ -57,12 +57,21 @@ def test_tables_cover_every_method(out):
 def test_claims_metrics_meshes_and_recording(out):
     claims = check_ledger(json.loads((out / "claims.json").read_text()))
     assert {"explicit_orientation_beats_text_suffix", "quaternion_sine_best_encoding", "orientation_cuts_janus",
-            "decoupled_faster_at_comparable_r_precision", "finetune_on_real_multiview_keeps_quality"} == set(claims)
+            "decoupled_faster_at_comparable_r_precision", "decoupled_fastest_of_all", "table4_1_r_precision_beats_mvdream",
+            "table4_1_a_lpips_above_mvdream", "table4_1_zero123grad_comparable_to_mvdream",
+            "finetune_on_real_multiview_keeps_quality", "base_model_best_on_every_metric"} == set(claims)
     speed = pd.read_csv(out / "tables" / "table4_3_speed.csv", index_col=0)
     ratio = speed.loc["OrientDream-SDS", "time per scene (s) ↓"] / speed.loc["OrientDream-decoupled", "time per scene (s) ↓"]
     assert claims["decoupled_faster_at_comparable_r_precision"]["measured"]["sds_over_decoupled_time"] == pytest.approx(ratio, abs=0.01)
+    # "best of all rows": the claimed row against every other one
+    assert set(claims["quaternion_sine_best_encoding"]["measured"]["effect"]) == {"vs rotation matrix", "vs relative position", "vs rotary"}
+    assert set(claims["decoupled_fastest_of_all"]["measured"]["effect"]) == {"vs DreamFusion", "vs MVDream-style", "vs OrientDream-SDS"}
+    assert claims["decoupled_fastest_of_all"]["sizing"]["vs OrientDream-SDS"]["paper_effect"] == pytest.approx(-1.0296, abs=1e-3)
+    best = claims["base_model_best_on_every_metric"]["measured"]["effect"]
+    assert {f"{m} vs {o}" for m in ("FID", "IS", "CLIP") for o in ("MVDream-style", "OrientDream")} == set(best)
+    assert claims["orientation_cuts_janus"]["sizing"]["OrientDream-SDS"]["paper_effect"] == pytest.approx(-0.5781, abs=1e-3)
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["claims"] == 5
+    assert metrics["claims"] == 10
     for method in ("dreamfusion", "orientdream_decoupled"):
         mesh = trimesh.load(out / "meshes" / f"{method}_0.ply", force="mesh")
         assert isinstance(mesh, trimesh.Trimesh)
