@@ -24,6 +24,20 @@ def private_job_registry(tmp_path_factory):
     os.environ.pop("SEMSTRUCT_JOBS_DIR", None)
 
 
+@pytest.fixture(autouse=True)
+def no_thread_policy_left_behind():
+    """A test that runs a CLI command in-process (which installs a thread policy) leaves none to the next test."""
+    import torch
+
+    from semstruct.core import threads
+
+    n = torch.get_num_threads()
+    yield
+    if threads.installed() is not None:
+        threads.uninstall()
+        torch.set_num_threads(n)
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

@@ -13,7 +13,8 @@ from semstruct.chapters.ch4_orientdream import (
     decoupled_settings,
     diffusion_train_settings,
     finetune_settings,
-    progress_logger,
+    log_progress,
+    progress_frames,
     render_ring,
     sds_settings,
     to_uint8,
@@ -92,7 +93,7 @@ def test_text_to_3d_settings_take_the_t3d_parameters():
     assert (d.batch, d.lr, d.width, d.height, d.n_samples, d.seed) == (3, 0.02, 24, 24, 10, 4)
 
 
-def test_render_ring_and_the_progress_logger(monkeypatch):
+def test_render_ring_and_the_progress_frames(monkeypatch):
     import semstruct.nn.object_field as object_field
 
     seen = {}
@@ -117,11 +118,14 @@ def test_render_ring_and_the_progress_logger(monkeypatch):
         def log(self, path, entity):
             self.paths.append(path)
 
-    rec = Rec()
-    on_step = progress_logger(CHANGED, rec, "OrientDream-SDS", np.eye(4)[None])
+    on_step, frames = progress_frames(CHANGED, "OrientDream-SDS", np.eye(4)[None])
     for step in range(7):
         on_step(step, None)
-    assert rec.steps == list(range(7)) and set(rec.paths) == {"orientdream/progress/orientdream_sds/render"}
+    assert [step for step, _ in frames] == list(range(7))  # sds_iterations 7: a render every max(1, 7 // 10) = 1 steps
+    assert all(image.dtype == np.uint8 and image.shape == (24, 24, 3) and (image == 255).all() for _, image in frames)
+    rec = Rec()
+    log_progress(rec, "OrientDream-SDS", frames)
+    assert rec.steps == list(range(7)) and rec.paths == ["orientdream/progress/orientdream_sds/render"] * 7
 
 
 def test_no_field_a_builder_sets_has_a_library_default():

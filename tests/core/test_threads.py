@@ -186,3 +186,19 @@ def test_an_installed_policy_unregisters_at_uninstall(registry):
     assert registry.live() == {os.getpid()}
     threads.uninstall()
     assert registry.live() == set() and threads.installed() is None
+
+
+def _forked_worker_state(count: int) -> tuple[bool, int, int | None]:
+    threads.fixed_in_forked_worker(count)
+    return threads.installed() is None, torch.get_num_threads(), threads.refresh()
+
+
+def test_a_forked_worker_drops_the_inherited_policy_and_keeps_its_fixed_count(registry):
+    import multiprocessing
+
+    threads.install("auto", registry=registry)
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        dropped, count, refreshed = pool.apply(_forked_worker_state, (1,))
+    assert dropped and count == 1 and refreshed is None  # no policy left to resize the worker
+    assert registry.live() == {os.getpid()}  # the worker did not register; the parent's file stays
+    assert threads.installed() is not None and threads.installed().setting == "auto"

@@ -26,7 +26,8 @@ __all__ = [
     "decoupled_settings",
     "diffusion_train_settings",
     "finetune_settings",
-    "progress_logger",
+    "log_progress",
+    "progress_frames",
     "render_ring",
     "sds_settings",
     "to_uint8",
@@ -197,20 +198,32 @@ def to_uint8(x: torch.Tensor) -> np.ndarray:
     return (x.detach().cpu().clamp(0, 1).permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
 
 
-def progress_logger(params: Ch4OrientdreamParams, rec: Any, method: str, pose: np.ndarray) -> Callable[[int, Any], None]:
-    """``on_step`` callback of a text-to-3D run: a render from ``pose`` (1, 4, 4) to ``rec`` on the `step` timeline,
-    about ten times per run (``sds_iterations``, or ``decoupled_iterations`` for OrientDream-decoupled)."""
-    import rerun as rr
+def progress_frames(params: Ch4OrientdreamParams, method: str, pose: np.ndarray) -> tuple[Callable[[int, Any], None], list[tuple[int, np.ndarray]]]:
+    """``on_step`` callback of a text-to-3D run that keeps a render from ``pose`` (1, 4, 4), and the list it fills.
 
+    About ten renders per run (every ``sds_iterations // 10`` steps, or ``decoupled_iterations``
+    for OrientDream-decoupled), each ``(step, (H, W, 3) uint8)``. They are kept rather than
+    logged so that a run on another ``torchrun`` rank returns them; :func:`log_progress`
+    puts them on the recording.
+    """
     every = max(1, (params.sds_iterations if method != "OrientDream-decoupled" else params.decoupled_iterations) // 10)
-    path = f"orientdream/progress/{method.lower().replace('-', '_')}/render"
+    frames: list[tuple[int, np.ndarray]] = []
 
     def on_step(step: int, field: Any) -> None:
         if step % every == 0:
-            rec.set_time("step", sequence=step)
-            rec.log(path, rr.Image(to_uint8(render_ring(params, field, pose))[0]))
+            frames.append((step, to_uint8(render_ring(params, field, pose))[0]))
 
-    return on_step
+    return on_step, frames
+
+
+def log_progress(rec: Any, method: str, frames: Sequence[tuple[int, np.ndarray]]) -> None:
+    """The renders of :func:`progress_frames` on ``rec``'s `step` timeline, at ``orientdream/progress/<method>/render``."""
+    import rerun as rr
+
+    path = f"orientdream/progress/{method.lower().replace('-', '_')}/render"
+    for step, image in frames:
+        rec.set_time("step", sequence=step)
+        rec.log(path, rr.Image(image))
 
 
 def scene_slug(method: str, prompt_index: int) -> str:

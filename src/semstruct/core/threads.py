@@ -48,6 +48,7 @@ from pathlib import Path
 __all__ = [
     "AUTO",
     "entry_setting",
+    "fixed_in_forked_worker",
     "REFRESH_S",
     "JobRegistry",
     "ThreadPolicy",
@@ -416,6 +417,19 @@ def refresh() -> int | None:
     """Re-evaluate the installed ``auto`` policy if it is due (a no-op without one): cheap enough for every step."""
     policy = _installed
     return None if policy is None else policy.refresh()
+
+
+def fixed_in_forked_worker(count: int) -> None:
+    """In a worker forked from a job: drop the policy it inherited and use ``count`` threads.
+
+    The parent sized its workers; an inherited ``auto`` policy would resize them at its next
+    refresh and register each worker as a job of its own. The parent's job file stays its own.
+    """
+    global _installed
+    import torch
+
+    _installed = None
+    torch.set_num_threads(count)
 
 
 def uninstall() -> None:

@@ -223,7 +223,9 @@ _SHARED: dict = {}
 
 
 def _worker_init(threads: int) -> None:
-    torch.set_num_threads(threads)
+    from semstruct.core.threads import fixed_in_forked_worker
+
+    fixed_in_forked_worker(threads)
 
 
 def _worker(job: tuple[int, str]) -> tuple[tuple[int, str], dict]:
