@@ -10,12 +10,14 @@ NOTEBOOKS = sorted(CHAPTERS)
 
 
 @pytest.mark.parametrize("chapter", NOTEBOOKS)
-def test_notebook_is_committed_without_outputs(repo_root, chapter):
+def test_notebook_is_committed_without_outputs_and_with_cell_ids(repo_root, chapter):
     nb = json.loads((repo_root / CHAPTERS[chapter].notebook).read_text())
     for i, cell in enumerate(nb["cells"]):
         if cell["cell_type"] == "code":
             assert not cell.get("outputs"), f"{chapter}: cell {i} has outputs"
             assert cell.get("execution_count") is None, f"{chapter}: cell {i} has an execution count"
+    ids = [cell.get("id") for cell in nb["cells"]]
+    assert None not in ids and len(set(ids)) == len(ids), f"{chapter}: every cell needs its own id (nbformat 4.5)"
 
 
 @pytest.mark.parametrize("chapter", NOTEBOOKS)
