@@ -135,12 +135,18 @@ def _curriculum_clips(sets: ClipSets, task: str, schedule: Sequence[int]):
     return clips_for
 
 
+def _fit_options(s: CutTrainSettings, progress: bool) -> dict:
+    """The optimisation keywords every Table 6.1 model trains with (cross-entropy and SupCon alike)."""
+    return dict(epochs=s.epochs, lr=s.lr, momentum=s.momentum, optimizer=s.optimizer, batch_size=s.batch_size,
+                patience=s.patience, seed=s.seed, progress=progress)
+
+
 def _train_binary(
     spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings, progress: bool
 ) -> tuple[CutModel, TrainHistory | ContrastiveHistory]:
     torch.manual_seed(s.seed)
     model = CutModel(spec.channels, width=s.width, stem_pool=s.stem_pool)
-    common = dict(epochs=s.epochs, lr=s.lr, momentum=s.momentum, optimizer=s.optimizer, batch_size=s.batch_size, patience=s.patience, seed=s.seed, progress=progress)
+    common = _fit_options(s, progress)
     if spec.loss == "xe":
         return train_classifier(model, sets.fit[task], sets.val[task], **common)
     missing = set(MIN_DISTANCE_S) - set(sets.negatives.get(task, {}))
@@ -169,21 +175,13 @@ def _train_3way(spec: RowSpec, sets: ClipSets, s: CutTrainSettings, progress: bo
         model,
         three_way_clips(sets.fit["start"], sets.fit["end"]),
         three_way_clips(sets.val["start"], sets.val["end"]),
-        epochs=s.epochs,
-        lr=s.lr,
-        momentum=s.momentum,
-        optimizer=s.optimizer,
-        batch_size=s.batch_size,
-        patience=s.patience,
-        seed=s.seed,
-        progress=progress,
+        **_fit_options(s, progress),
     )
 
 
 def _jobs(specs: Sequence[RowSpec]) -> list[tuple[int, str]]:
     """The independent trainings of ``specs``: ``(row index, task)``, ``"both"`` for the 3-way model."""
-    return [(i, "both") if spec.loss == "3way" else (i, task) for i, spec in enumerate(specs) for task in
-            (("both",) if spec.loss == "3way" else TASKS)]
+    return [(i, task) for i, spec in enumerate(specs) for task in (("both",) if spec.loss == "3way" else TASKS)]
 
 
 def _run_job(spec: RowSpec, task: str, sets: ClipSets, s: CutTrainSettings, progress: bool) -> dict:
