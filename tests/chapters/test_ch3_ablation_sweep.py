@@ -7,6 +7,7 @@ import pytest
 from semstruct.chapters.ch3_planarnerf import AblationSweep
 from semstruct.methods.planarnerf import runs
 from semstruct.data.synth import plane_fragments
+from semstruct.nn import scene_spread
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ def test_each_distinct_setting_runs_once_per_room_in_room_order(monkeypatch):
     monkeypatch.setattr(runs, "run_and_score", fake_run)
     monkeypatch.setattr(plane_fragments, "fragment_views", lambda room: None)
     monkeypatch.delenv("WORLD_SIZE", raising=False)
+    monkeypatch.setattr(scene_spread, "local_workers", lambda runtime: 1)  # in this process, so the calls are seen here
     sweep = AblationSweep([0, 1, 2], threshold=0.05, mesh_resolution=16)
     table = sweep("tau_dist", [0.1, 0.3, 0.1], lambda v: FakeSettings(v))
     assert calls == [(0.1, 0), (0.1, 1), (0.1, 2), (0.3, 0), (0.3, 1), (0.3, 2)]

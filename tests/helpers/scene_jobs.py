@@ -38,7 +38,7 @@ def fit_scene(seed: int) -> Fit:
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    return Fit(w.detach(), float(loss), int(os.environ.get("RANK", "0")))
+    return Fit(w.detach(), loss.item(), int(os.environ.get("RANK", "0")))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from semstruct.nn.scene_spread import spread, to_cpu
+from semstruct.core import threads
+from semstruct.core.runtime import current
+from semstruct.nn.scene_spread import local_workers, spread, to_cpu
 
 JOB = Path(__file__).resolve().parents[1] / "helpers" / "scene_jobs.py"
 sys.path.insert(0, str(JOB.parent))
@@ -17,11 +19,41 @@ sys.path.insert(0, str(JOB.parent))
 from scene_jobs import fit_scene  # noqa: E402
 
 
-def test_one_process_is_a_plain_loop_in_item_order(monkeypatch):
+def test_one_process_with_one_worker_is_a_plain_loop_in_item_order(monkeypatch):
     monkeypatch.delenv("WORLD_SIZE", raising=False)
     calls = []
-    assert spread(lambda x: calls.append(x) or x * 2, [3, 1, 2]) == [6, 2, 4]
+    assert spread(lambda x: calls.append(x) or x * 2, [3, 1, 2], workers=1) == [6, 2, 4]
     assert calls == [3, 1, 2]
+
+
+def test_one_process_deals_the_scenes_over_one_worker_per_thread_of_its_policy(monkeypatch):
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    monkeypatch.delenv("SEMSTRUCT_THREADS", raising=False)
+    n = torch.get_num_threads()
+    try:
+        threads.install(2, register=False)
+        runtime = current()
+        torch.set_num_threads(1)  # a notebook's own loops at one thread do not shrink the job's share
+        assert local_workers(runtime) == 2
+        pids = spread(lambda x: (x, os.getpid(), torch.get_num_threads()), [0, 1, 2, 3])
+        threads.install(1, register=False)
+        assert local_workers(current()) == 1
+        threads.uninstall()
+        torch.set_num_threads(3)
+        assert local_workers(runtime) == 3  # no policy: torch's own count
+    finally:
+        threads.uninstall()
+        torch.set_num_threads(n)
+    assert [x for x, _, _ in pids] == [0, 1, 2, 3]
+    assert os.getpid() not in {pid for _, pid, _ in pids} and {t for _, _, t in pids} == {1}
+
+
+def test_forked_scenes_give_the_one_thread_loop_results(monkeypatch, one_torch_thread):
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    forked = spread(fit_scene, [100, 101, 102], workers=2)
+    for scene, seed in zip(forked, [100, 101, 102]):
+        alone = fit_scene(seed)
+        assert torch.equal(scene.weights, alone.weights) and scene.loss == alone.loss
 
 
 def test_to_cpu_walks_containers_and_dataclasses():

@@ -20,10 +20,11 @@ from typing import Any, TypeVar
 
 import torch
 
+from semstruct.core.forked import forked_map
 from semstruct.core.runtime import Runtime, current
 from semstruct.nn.training_run import join_process_group
 
-__all__ = ["spread", "to_cpu"]
+__all__ = ["local_workers", "side_by_side", "spread", "to_cpu"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -42,7 +43,24 @@ def to_cpu(value: Any) -> Any:
     return value
 
 
-def spread(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime | None = None) -> list[R]:
+def local_workers(runtime: Runtime) -> int:
+    """Forked workers of a one-process :func:`spread`: the threads this job may use, on the CPU; else 1.
+
+    Under an ``auto`` or fixed thread policy (:mod:`semstruct.core.threads`) the count is
+    the policy's (this job's share of the cores), not torch's current setting, which a
+    notebook may lower for its own small-tensor loops; without a policy or under 0 (torch's
+    default) it is torch's thread count. A forked process cannot use its parent's CUDA context, so on an
+    accelerator the scenes run one after the other in this process.
+    """
+    from semstruct.core import threads
+
+    if runtime.device_type != "cpu" or torch.cuda.is_initialized():
+        return 1
+    policy = threads.installed()
+    return max(1, (policy.threads() if policy is not None else 0) or torch.get_num_threads())
+
+
+def spread(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime | None = None, workers: int | None = None) -> list[R]:
     """``[fn(item) for item in items]``, the items dealt over the ``torchrun`` ranks.
 
     Parameters
@@ -56,18 +74,22 @@ def spread(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime | None 
     runtime : Runtime, optional
         device and processes; defaults to :func:`semstruct.core.runtime.current`. On CUDA
         each rank works on ``cuda:LOCAL_RANK``.
+    workers : int, optional
+        forked one-thread workers when there is one process (default
+        :func:`local_workers`; 1 is a plain loop in this process).
 
     Returns
     -------
     list
         ``N`` results in item order, on every rank. Rank ``r`` of ``W`` computed items
-        ``r, r + W, …``.
+        ``r, r + W, …``. A result from a one-thread worker can differ in the last bits from
+        one computed with more threads.
     """
     runtime = runtime or current()
     items = list(items)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
-        return [fn(item) for item in items]
+        return forked_map(fn, items, workers=local_workers(runtime) if workers is None else workers)
     import torch.distributed as dist
 
     join_process_group(runtime)
@@ -79,3 +101,18 @@ def spread(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime | None 
     dist.all_gather_object(gathered, mine)
     results = {i: r for part in gathered for i, r in (part or {}).items()}
     return [results[i] for i in range(len(items))]
+
+
+def side_by_side(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime | None = None) -> list[R]:
+    """``[fn(item) for item in items]`` for independent trainings that each use every ``torchrun`` rank.
+
+    A training that is data-parallel under ``torchrun`` (Ch. 2's four networks, Ch. 4's
+    fine-tunes) needs all ranks at once, so there the items run one after the other. With
+    one process they run in the forked one-thread workers of :func:`spread`
+    (:func:`local_workers`). ``fn``'s result must be picklable.
+    """
+    runtime = runtime or current()
+    items = list(items)
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        return [fn(item) for item in items]
+    return forked_map(fn, items, workers=local_workers(runtime))

@@ -6,6 +6,7 @@ Modules:
 * :mod:`~semstruct.methods.cuts.clip_sampling` — Training-clip sampling around detected cuts (Fig. 6.1, §6.4.1, §6.4.3, Fig. 6.4).
 * :mod:`~semstruct.methods.cuts.dataset` — The Chapter 6 training corpus: edited videos, their detected cuts and the clips around them.
 * :mod:`~semstruct.methods.cuts.features` — Input features of the cut classifier (§6.3–§6.4.1, Fig. 6.2): RGB, optical flow, Mask R-CNN labels.
+* :mod:`~semstruct.methods.cuts.motion_reference` — How much a clip's motion alone tells about a cut: a reference for the rows of Table 6.1.
 * :mod:`~semstruct.methods.cuts.offset_plot` — Fig. 6.6: mean and standard deviation of the predicted score against the clip's offset from the cut.
 * :mod:`~semstruct.methods.cuts.offsets` — Predicted scores against the clip's offset from the cut (§6.5.2, Fig. 6.6).
 * :mod:`~semstruct.methods.cuts.plots` — Cut-suitability curves in the style of Fig. 6.9 (§6.6).
@@ -40,6 +41,7 @@ __getattr__, __dir__, __all__ = lazy_api(
         "log_cut_video": "recording",
         "make_edited_corpus": "dataset",
         "model_pairs": "agreement",
+        "motion_reference": "motion_reference",
         "offset_scores": "offsets",
         "plot_cut_curves": "plots",
         "plot_offset_scores": "offset_plot",

@@ -8,7 +8,6 @@ Fig. 6.3 curriculum's current difficulty; cross-entropy rows use the §6.4.1 neg
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from semstruct.core.forked import forked_map
 from semstruct.methods.cuts.dataset import THREE_WAY_CLASSES, three_way_clips
 from semstruct.methods.cuts.training import (
     MIN_DISTANCE_S,
@@ -216,21 +216,6 @@ def train_row(spec: RowSpec, sets: ClipSets, settings: CutTrainSettings, *, prog
     return _assemble(spec, done)
 
 
-# The clip sets and settings a forked worker of train_rows reads: inherited through fork, not pickled.
-_SHARED: dict = {}
-
-
-def _worker_init(threads: int) -> None:
-    from semstruct.core.threads import fixed_in_forked_worker
-
-    fixed_in_forked_worker(threads)
-
-
-def _worker(job: tuple[int, str]) -> tuple[tuple[int, str], dict]:
-    specs, sets, settings = _SHARED["specs"], _SHARED["sets"], _SHARED["settings"]
-    return job, _run_job(specs[job[0]], job[1], sets, settings, False)
-
-
 def _cost(spec: RowSpec, task: str) -> float:
     """Relative cost of a job, to start the longest first: two views for SupCon, twice the clips for 3-way."""
     return (2.5 if spec.loss == "ct" else 2.0 if task == "both" else 1.0) * (1.2 if "mask" in spec.channels else 1.0)
@@ -255,22 +240,9 @@ def train_rows(
     for spec in specs:
         _check(spec)
     jobs = sorted(_jobs(specs), key=lambda j: -_cost(specs[j[0]], j[1]))
+    finished = forked_map(lambda job: _run_job(specs[job[0]], job[1], sets, settings, False), jobs, workers=workers, threads=threads,
+                          desc="Table 6.1 models" if progress else None)
     done: dict[int, dict[str, dict]] = {i: {} for i in range(len(specs))}
-    if workers <= 1 or len(jobs) == 1:
-        from semstruct.core.progress import tqdm
-
-        for i, task in tqdm(jobs, desc="Table 6.1 models", disable=not progress, leave=False):
-            done[i][task] = _run_job(specs[i], task, sets, settings, False)
-    else:
-        from semstruct.core.progress import tqdm
-
-        _SHARED.update(specs=specs, sets=sets, settings=settings)
-        try:
-            context = multiprocessing.get_context("fork")
-            with context.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(threads,)) as pool:
-                for (i, task), result in tqdm(pool.imap_unordered(_worker, jobs), total=len(jobs), desc="Table 6.1 models",
-                                              disable=not progress, leave=False):
-                    done[i][task] = result
-        finally:
-            _SHARED.clear()
+    for (i, task), result in zip(jobs, finished):
+        done[i][task] = result
     return {spec.name: _assemble(spec, done[i]) for i, spec in enumerate(specs)}
