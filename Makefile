@@ -25,9 +25,11 @@ repro: venv
 smoke: venv
 	semstruct run all --profile smoke
 
-## The test suite (unit tests, one smoke execution per notebook, the pipeline no-op check).
+## The test suite (unit tests, one smoke execution per notebook, the pipeline no-op check), in
+## TEST_WORKERS pytest-xdist workers of one torch thread each; the smoke pipeline's tests share one worker.
+TEST_WORKERS ?= 2
 test: venv
-	python -m pytest
+	python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 ## The tests marked `trains` under each CPU kernel set torch can pick (ATEN_CPU_CAPABILITY) and
 ## 1 and 2 threads: a trained value that passes on one CPU must pass on all of them.

@@ -1,9 +1,22 @@
 import os
 from pathlib import Path
 
+# `make test` runs the suite in two pytest-xdist workers: each is one job of one thread (torch reads
+# OMP_NUM_THREADS at import, and the notebooks a worker runs inherit it), so together they fill two
+# cores without oversubscribing them. A positive OMP_NUM_THREADS the caller set (make test-kernels) stays.
+if os.environ.get("PYTEST_XDIST_WORKER") and not os.environ.get("OMP_NUM_THREADS", "").strip().isdigit():
+    os.environ["OMP_NUM_THREADS"] = "1"
+
 import pytest
 import yaml
 from repo_tools import REPO_ROOT, copy_repo, run_tool
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test of the smoke pipeline goes to one xdist worker (``--dist loadgroup``), which runs it once."""
+    for item in items:
+        if "smoke_repo" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("smoke_repo"))
 
 
 def pytest_report_header(config):
