@@ -11,7 +11,7 @@ import torch
 
 from semstruct.core import threads
 from semstruct.core.runtime import current
-from semstruct.nn.scene_spread import local_workers, spread, to_cpu
+from semstruct.nn.scene_spread import local_workers, side_by_side, spread, to_cpu
 
 JOB = Path(__file__).resolve().parents[1] / "helpers" / "scene_jobs.py"
 sys.path.insert(0, str(JOB.parent))
@@ -81,3 +81,17 @@ def test_two_ranks_split_the_scenes_and_both_get_every_result(tmp_path):
     for (weights, loss, _), seed in zip(results, range(100, 105)):
         alone = fit_scene(seed)
         assert torch.equal(weights, alone.weights) and loss == pytest.approx(alone.loss, abs=0)
+
+
+def test_side_by_side_forks_with_one_process_and_loops_here_under_torchrun(monkeypatch):
+    monkeypatch.delenv("SEMSTRUCT_THREADS", raising=False)
+    try:
+        threads.install(2, register=False)
+        monkeypatch.delenv("WORLD_SIZE", raising=False)
+        forked = side_by_side(lambda x: (x, os.getpid()), [1, 2, 3])
+        monkeypatch.setenv("WORLD_SIZE", "2")  # every training is data-parallel over the ranks: one after the other
+        here = side_by_side(lambda x: (x, os.getpid()), [1, 2, 3])
+    finally:
+        threads.uninstall()
+    assert [x for x, _ in forked] == [1, 2, 3] and os.getpid() not in {pid for _, pid in forked}
+    assert here == [(1, os.getpid()), (2, os.getpid()), (3, os.getpid())]

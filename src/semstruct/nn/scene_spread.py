@@ -20,6 +20,7 @@ from typing import Any, TypeVar
 
 import torch
 
+from semstruct.core import threads
 from semstruct.core.forked import forked_map
 from semstruct.core.runtime import Runtime, current
 from semstruct.nn.training_run import join_process_group
@@ -49,11 +50,9 @@ def local_workers(runtime: Runtime) -> int:
     Under an ``auto`` or fixed thread policy (:mod:`semstruct.core.threads`) the count is
     the policy's (this job's share of the cores), not torch's current setting, which a
     notebook may lower for its own small-tensor loops; without a policy or under 0 (torch's
-    default) it is torch's thread count. A forked process cannot use its parent's CUDA context, so on an
-    accelerator the scenes run one after the other in this process.
+    default) it is torch's thread count. A forked process cannot use its parent's CUDA
+    context, so on an accelerator the scenes run one after the other in this process.
     """
-    from semstruct.core import threads
-
     if runtime.device_type != "cpu" or torch.cuda.is_initialized():
         return 1
     policy = threads.installed()
@@ -111,8 +110,6 @@ def side_by_side(fn: Callable[[T], R], items: Sequence[T], *, runtime: Runtime |
     one process they run in the forked one-thread workers of :func:`spread`
     (:func:`local_workers`). ``fn``'s result must be picklable.
     """
-    runtime = runtime or current()
-    items = list(items)
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:
         return [fn(item) for item in items]
-    return forked_map(fn, items, workers=local_workers(runtime))
+    return spread(fn, items, runtime=runtime)
