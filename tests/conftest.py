@@ -12,11 +12,20 @@ import yaml
 from repo_tools import REPO_ROOT, copy_repo, run_tool
 
 
+# Session fixtures that take a minute or more to build and serve more than one test module.
+SHARED_SESSION_FIXTURES = ("smoke_repo", "overfit")
+
+
 def pytest_collection_modifyitems(config, items):
-    """Every test of the smoke pipeline goes to one xdist worker (``--dist loadgroup``), which runs it once."""
+    """The xdist groups of ``--dist loadgroup``: every test of a shared session fixture (the smoke pipeline,
+    the memorised segmenter) on one worker, which builds it once; every other test with the rest of its
+    module, so a module's trained fixtures are built once too."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
     for item in items:
-        if "smoke_repo" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("smoke_repo"))
+        names = getattr(item, "fixturenames", ())
+        shared = next((f for f in SHARED_SESSION_FIXTURES if f in names), None)
+        item.add_marker(pytest.mark.xdist_group(shared or item.nodeid.split("::")[0]))
 
 
 def pytest_report_header(config):

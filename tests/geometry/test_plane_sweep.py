@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from semstruct.data.synth.plane_fragments import make_fragment_scene
-from semstruct.geometry.plane_sweep import plane_sweep_depth, select_neighbours
+from scipy.ndimage import map_coordinates
+
+from semstruct.geometry.plane_sweep import bilinear_sample, plane_sweep_depth, select_neighbours
 from semstruct.types.fragments import FragmentSettings
 
 
@@ -24,6 +26,30 @@ def test_depth_close_to_ground_truth(fragment):
         assert valid.mean() > 0.5
         assert np.median(np.abs(depth[valid] - gt[valid]) / gt[valid]) < 0.10
         assert ((conf > 0) == (depth > 0)).all()
+
+
+def test_more_hypotheses_than_one_box_filter_takes(fragment):
+    """OpenCV's binding filters at most 128 channels at once: 300 depth planes go through in three chunks."""
+    f = fragment
+    depth, _ = plane_sweep_depth(4, f.colors, f.K, f.poses, n_depths=300)
+    gt = f.depths[4]
+    valid = (depth > 0) & (gt > 0)
+    assert valid.mean() > 0.5
+    assert np.median(np.abs(depth[valid] - gt[valid]) / gt[valid]) < 0.10
+
+
+def test_bilinear_sample_matches_scipy_inside_and_clamps_outside():
+    rng = np.random.default_rng(3)
+    image = rng.random((7, 11)).astype(np.float32)
+    u = rng.uniform(-2.0, 12.0, (5, 40)).astype(np.float32)
+    v = rng.uniform(-2.0, 8.0, (5, 40)).astype(np.float32)
+    expected = map_coordinates(image.astype(np.float64), [v.ravel(), u.ravel()], order=1, mode="nearest").reshape(u.shape)
+    got = bilinear_sample(image, u, v)
+    assert got.shape == u.shape and got.dtype == np.float32
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    # grid points are the pixels themselves
+    vv, uu = np.mgrid[0:7, 0:11].astype(np.float32)
+    np.testing.assert_allclose(bilinear_sample(image, uu, vv), image, atol=1e-6)
 
 
 def test_textureless_views_are_invalid(fragment):

@@ -21,12 +21,13 @@ ESTDepth weights exist here, so the depth comes from classical plane-sweep stere
 
 from __future__ import annotations
 
-import warnings
-
+import cv2
 import numpy as np
-from scipy.ndimage import map_coordinates, uniform_filter
+import torch
 
-__all__ = ["plane_sweep_depth", "select_neighbours"]
+__all__ = ["bilinear_sample", "plane_sweep_depth", "select_neighbours"]
+
+_CV_MAX_CHANNELS = 128  # OpenCV's Python binding passes at most this many channels of one array
 
 
 def select_neighbours(ref_index: int, n_views: int, count: int) -> np.ndarray:
@@ -36,8 +37,32 @@ def select_neighbours(ref_index: int, n_views: int, count: int) -> np.ndarray:
     return np.sort(others[order[: max(0, min(count, len(others)))]])
 
 
+def bilinear_sample(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``image`` (H, W) float32 sampled bilinearly at pixel coordinates ``u`` (column) and ``v`` (row) of any one shape.
+
+    Coordinates outside the image are clamped to its border, as ``scipy.ndimage.map_coordinates``
+    with ``order=1, mode="nearest"`` does (``torch``'s ``grid_sample`` with corner-aligned
+    coordinates and border padding); ``H, W >= 2``.
+    """
+    h, w = image.shape
+    grid = np.stack([u * np.float32(2 / (w - 1)) - 1, v * np.float32(2 / (h - 1)) - 1], -1).astype(np.float32)
+    sampled = torch.nn.functional.grid_sample(
+        torch.from_numpy(np.ascontiguousarray(image, np.float32))[None, None],
+        torch.from_numpy(grid).reshape(1, 1, -1, 2),
+        mode="bilinear",
+        padding_mode="border",
+        align_corners=True,
+    )
+    return sampled.numpy().reshape(np.shape(u))
+
+
 def _box(x: np.ndarray, window: int) -> np.ndarray:
-    return uniform_filter(x, size=(1,) * (x.ndim - 2) + (window, window), mode="nearest")
+    """Mean over a ``window × window`` box of each channel of ``x`` (H, W, C) float32, the border replicated."""
+    chunks = [
+        cv2.blur(np.ascontiguousarray(x[..., c : c + _CV_MAX_CHANNELS]), (window, window), borderType=cv2.BORDER_REPLICATE)
+        for c in range(0, x.shape[-1], _CV_MAX_CHANNELS)
+    ]
+    return np.concatenate([c.reshape(*x.shape[:2], -1) for c in chunks], axis=-1)
 
 
 def plane_sweep_depth(
@@ -78,7 +103,7 @@ def plane_sweep_depth(
     imgs = np.asarray(colors)
     if imgs.ndim == 4:
         imgs = imgs.mean(-1)
-    imgs = imgs.astype(np.float64) / (255.0 if np.asarray(colors).dtype == np.uint8 else 1.0)
+    imgs = (imgs / (255.0 if np.asarray(colors).dtype == np.uint8 else 1.0)).astype(np.float32)
     v_count, h, w = imgs.shape
     poses = np.asarray(poses, np.float64).reshape(-1, 4, 4)
     if len(poses) != v_count:
@@ -95,58 +120,57 @@ def plane_sweep_depth(
         raise ValueError("plane_sweep_depth needs at least one neighbouring keyframe")
 
     inv = np.linspace(1.0 / far, 1.0 / near, n_depths)  # index j ↔ depth 1 / inv[j]
-    vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
-    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones_like(uu)], -1).reshape(-1, 3)
-    ref = imgs[ref_index]
-    mu_r = _box(ref[None], window)[0]
-    var_r = np.maximum(_box(ref[None] ** 2, window)[0] - mu_r**2, 0.0)
+    depths = (1.0 / inv).astype(np.float32)
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones_like(uu)], -1).reshape(-1, 3).astype(np.float32)
+    ref = imgs[ref_index][..., None]  # (H, W, 1); the sweep's arrays are (H, W, D), one channel per hypothesis
+    mu_r = _box(ref, window)
+    var_r = np.maximum(_box(ref**2, window) - mu_r**2, 0.0)
 
     costs = []
     for n in nbrs:
         rel = np.linalg.inv(poses[n]) @ poses[ref_index]  # reference camera → neighbour camera
-        # X_n(z) = R (z · ray) + t for every hypothesis at once: (D, P, 3).
-        cam = (1.0 / inv)[:, None, None] * (rays @ rel[:3, :3].T)[None] + rel[:3, 3]
-        z = cam[..., 2]
+        # K X_n(z) = z · K R ray + K t for every pixel (rows) and hypothesis (columns): the homography of plane z.
+        a = (rays @ (K @ rel[:3, :3]).T.astype(np.float32)).T[:, :, None]  # (3, P, 1)
+        b = (K @ rel[:3, 3]).astype(np.float32)
+        z = a[2] * depths + b[2]  # (P, D)
         ok = z > 1e-6
-        zs = np.where(ok, z, 1.0)
-        u = K[0, 0] * cam[..., 0] / zs + K[0, 2]
-        v = K[1, 1] * cam[..., 1] / zs + K[1, 2]
+        zs = np.where(ok, z, np.float32(1.0))
+        u = (a[0] * depths + b[0]) / zs
+        v = (a[1] * depths + b[1]) / zs
         ok &= (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
-        warped = map_coordinates(imgs[n], [v.reshape(-1), u.reshape(-1)], order=1, mode="nearest").reshape(n_depths, h, w)
-        ok = ok.reshape(n_depths, h, w)
-        warped = np.where(ok, warped, 0.0)
+        ok = ok.reshape(h, w, n_depths)
+        warped = np.where(ok, bilinear_sample(imgs[n], u, v).reshape(h, w, n_depths), np.float32(0.0))
         mu_w = _box(warped, window)
         var_w = np.maximum(_box(warped**2, window) - mu_w**2, 0.0)
-        cov = _box(warped * ref[None], window) - mu_w * mu_r[None]
-        zncc = cov / np.sqrt(var_w * var_r[None] + 1e-12)
+        cov = _box(warped * ref, window) - mu_w * mu_r
+        zncc = cov / np.sqrt(var_w * var_r + 1e-12)
         cost = 1.0 - np.clip(zncc, -1.0, 1.0)
-        covered = _box(ok.astype(np.float64), window) > 0.999
-        costs.append(np.where(covered, cost, np.nan))
-    stack = np.sort(np.stack(costs), axis=0)  # NaN (uncovered) sorts last
+        covered = _box(ok.astype(np.float32), window) > 0.999
+        costs.append(np.where(covered, cost, np.float32(np.inf)))
+    # The mean of the best half of the neighbours that cover a pixel (2.0 where none does).
     keep = max(1, (len(nbrs) + 1) // 2)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels: no neighbour sees them
-        cost = np.nanmean(stack[:keep], axis=0)  # (D, H, W)
-    cost = np.where(np.isnan(cost), 2.0, cost)
+    best_half = torch.topk(torch.from_numpy(np.stack(costs)), keep, dim=0, largest=False).values.numpy()  # +inf (uncovered) last
+    covering = np.isfinite(best_half)
+    count = covering.sum(0, dtype=np.float32)
+    cost = np.where(count > 0, np.where(covering, best_half, 0.0).sum(0) / np.maximum(count, 1), np.float32(2.0))  # (H, W, D)
 
-    best = np.argmin(cost, axis=0)
-    c0 = np.take_along_axis(cost, best[None], 0)[0]
+    best = np.argmin(cost, axis=-1)
+    c0 = np.take_along_axis(cost, best[..., None], -1)[..., 0]
     inner = np.clip(best, 1, n_depths - 2)
-    cm = np.take_along_axis(cost, (inner - 1)[None], 0)[0]
-    cc = np.take_along_axis(cost, inner[None], 0)[0]
-    cp = np.take_along_axis(cost, (inner + 1)[None], 0)[0]
+    cm, cc, cp = (np.take_along_axis(cost, (inner + k)[..., None], -1)[..., 0].astype(np.float64) for k in (-1, 0, 1))
     curv = cm - 2 * cc + cp
     shift = np.where(curv > 1e-9, 0.5 * (cm - cp) / np.where(curv > 1e-9, curv, 1.0), 0.0)
     frac = inner + np.clip(shift, -0.5, 0.5)
     inv_best = np.interp(frac, np.arange(n_depths), inv)
     depth = 1.0 / inv_best
 
-    confidence = np.clip((np.median(cost, axis=0) - c0) / 2.0, 0.0, 1.0)
+    confidence = np.clip((np.median(cost, axis=-1) - c0) / 2.0, 0.0, 1.0)
     valid = (
         (best > 0)
         & (best < n_depths - 1)
         & (1.0 - c0 >= zncc_min)
         & (confidence >= confidence_min)
-        & (np.sqrt(var_r) >= texture_min)
+        & (np.sqrt(var_r[..., 0]) >= texture_min)
     )
     return np.where(valid, depth, 0.0).astype(np.float32), np.where(valid, confidence, 0.0).astype(np.float32)
