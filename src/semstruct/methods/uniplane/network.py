@@ -24,6 +24,7 @@ from torch.nn import functional as F
 
 from semstruct.methods.uniplane.feature_volume import feature_volume
 from semstruct.nn.mnasnet import MnasNetBackbone
+from semstruct.nn.volume_conv import VolumeConv3d
 from semstruct.types.fragments import Fragment
 
 __all__ = [
@@ -126,7 +127,7 @@ def world_planes(local: np.ndarray, fragment: Fragment) -> np.ndarray:
 
 
 def _conv_block(c_in: int, c_out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv3d(c_in, c_out, 3, padding=1, bias=False), nn.GroupNorm(4, c_out), nn.ReLU(inplace=True))
+    return nn.Sequential(VolumeConv3d(c_in, c_out, 3, bias=False), nn.GroupNorm(4, c_out), nn.ReLU(inplace=True))
 
 
 def _mlp(sizes: list[int]) -> nn.Sequential:
