@@ -16,16 +16,24 @@ from repo_tools import REPO_ROOT, copy_repo, run_tool
 SHARED_SESSION_FIXTURES = ("smoke_repo", "overfit")
 
 
+def _uses_module_fixture(item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    return info is not None and any(defs and defs[-1].scope == "module" for defs in info.name2fixturedefs.values())
+
+
 def pytest_collection_modifyitems(config, items):
     """The xdist groups of ``--dist loadgroup``: every test of a shared session fixture (the smoke pipeline,
-    the memorised segmenter) on one worker, which builds it once; every other test with the rest of its
-    module, so a module's trained fixtures are built once too."""
+    the memorised segmenter) on one worker, which builds it once, and so the tests of a module with a
+    module-scoped fixture (the trained networks of several modules); every other test goes on its own."""
     if not config.pluginmanager.hasplugin("xdist"):
         return
     for item in items:
         names = getattr(item, "fixturenames", ())
-        shared = next((f for f in SHARED_SESSION_FIXTURES if f in names), None)
-        item.add_marker(pytest.mark.xdist_group(shared or item.nodeid.split("::")[0]))
+        group = next((f for f in SHARED_SESSION_FIXTURES if f in names), None)
+        if group is None and _uses_module_fixture(item):
+            group = item.nodeid.split("::")[0]
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
 
 
 def pytest_report_header(config):
