@@ -26,7 +26,7 @@ smoke: venv
 	semstruct run all --profile smoke
 
 ## The test suite (unit tests, one smoke execution per notebook, the pipeline no-op check), in
-## TEST_WORKERS pytest-xdist workers of one torch thread each; the smoke pipeline's tests share one worker.
+## TEST_WORKERS pytest-xdist workers of one torch thread each; tests that share a trained fixture share a worker.
 TEST_WORKERS ?= 2
 test: venv
 	python -m pytest -n $(TEST_WORKERS) --dist loadgroup

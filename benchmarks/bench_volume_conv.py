@@ -4,7 +4,7 @@ Run ``python benchmarks/bench_volume_conv.py``. For the trunk's three layers at 
 profile's sizes (16 cm voxels: fragment volumes of about 30 × 20 × 12 voxels; 33 input
 channels with the std feature, 32 in the trunk) it times forward + backward of one volume
 at one thread (the forked workers' count) and at the benchmark's thread policy, median of
-``REPEATS``, and checks that both give the same output and gradients. Prints a table and
+``REPEATS``, and checks that both give the same output. Prints a table and
 writes ``benchmarks/results/volume_conv.md``.
 
 Target: at one thread, the three shapes together (summed medians) at least ``MIN_SPEEDUP``× faster

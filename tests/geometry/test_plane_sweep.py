@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from semstruct.data.synth.plane_fragments import make_fragment_scene
 from scipy.ndimage import map_coordinates
 
+from semstruct.data.synth.plane_fragments import make_fragment_scene
 from semstruct.geometry.plane_sweep import bilinear_sample, plane_sweep_depth, select_neighbours
 from semstruct.types.fragments import FragmentSettings
 

@@ -3,8 +3,8 @@
 PyTorch's CPU dispatch sends an unstrided, undilated 3D convolution of a batch of one to its
 reference kernel (``_ConvBackend.Slow3d``, im2col + GEMM) and a batch of two or more to
 oneDNN. For UniPlane's trunk (one fragment volume per step, 3 × 3 × 3 kernels, 16–32
-channels, about 30 × 20 × 12 voxels) oneDNN is 3–4× faster forward and backward together
-on one thread (``benchmarks/bench_uniplane.py`` times a training step).
+channels, about 30 × 20 × 12 voxels) forward and backward together are about 2.5× faster
+on one thread this way (``benchmarks/bench_volume_conv.py``).
 :class:`VolumeConv3d` therefore convolves a batch of one as two halves of the volume along
 its first spatial axis, each with the ``k − 1`` voxels of zero-padded context the kernel
 needs: the output is the one-volume convolution's, up to float rounding.
