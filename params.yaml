@@ -34,6 +34,7 @@ profiles:
       rays: 256
       n_samples: 8
       mesh_resolution: 48
+      ablation_rooms: 1
       ablation_fragments: 1
       ablation_similarities: [corrected, points_to_plane]
       ablation_tau_dist: [0.1, 0.3]
@@ -315,8 +316,8 @@ ch3_planarnerf:
   tracking_lr: 0.003
   tracking_rays: 512
   tracking_samples: 16
-  ablation_rooms: 1
-  ablation_fragments: 2
+  ablation_rooms: 3
+  ablation_fragments: 1
   ablation_similarities: [raw, corrected, points_to_plane]
   ablation_tau_dist: [0.01, 0.1, 0.2, 0.3, 0.5, 0.7]
   ablation_psi: [0.6, 0.7, 0.8, 0.9, 0.99, 0.999]
@@ -362,7 +363,7 @@ ch4_orientdream:
   orientation_samples: 1
   view_elevation: 15.0
   evaluator_epochs: 10
-  t3d_prompts: 3
+  t3d_prompts: 8
   sds_iterations: 150
   sds_guidance: 20.0
   decoupled_iterations: 40

@@ -52,6 +52,7 @@ def test_default_profile_keeps_the_section(raw):
         (lambda r: r["ch3_planarnerf"].update(psi=1.5), "ch3_planarnerf.psi = 1.5: Input should be less than or equal to 1"),
         (lambda r: r["ch3_planarnerf"]["ablation_fitter"].update(delta=[1.0]), "unknown fitter parameters ['delta']; allowed: ['n_min', 'epsilon', 'epsilon_cluster', 'tau_n', 'p_hat']"),
         (lambda r: r["ch3_planarnerf"].update(ablation_tau_dist=[0.1, -0.2]), "ch3_planarnerf.ablation_tau_dist[1] = -0.2: Input should be greater than 0"),
+        (lambda r: r["ch4_orientdream"].update(t3d_prompts=9), "ch4_orientdream: Value error, t3d_prompts = 9 exceeds n_prompts = 8"),
         (lambda r: r["ch5_ea3d"].update(scenes=["table:vase"]), "ch5_ea3d.scenes[0] = 'table:vase': String should match pattern"),
         (lambda r: r["ch5_ea3d"].update(scenes=["leaf:hat"]), "ch5_ea3d.scenes = ['leaf:hat']: Value error, scene 'leaf:hat': items must be distinct and among"),
         (lambda r: r["ch5_ea3d"].update(prompt="click"), "ch5_ea3d.prompt = 'click': Input should be 'text', 'point' or 'box'"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from semstruct.chapters.schema import ChapterParams, Probability
 
@@ -74,7 +74,7 @@ class Ch4OrientdreamParams(ChapterParams):
     orientation_samples: int = Field(1, ge=1, description="images per prompt and azimuth for the orientation accuracy")
     view_elevation: float = Field(15.0, gt=-10.0, lt=60.0, description="elevation of the Fig. 4.6 / 4.7 camera rings, degrees")
     evaluator_epochs: int = Field(10, ge=1, description="epochs of the in-domain view classifier and CLIP")
-    t3d_prompts: int = Field(3, ge=1, description="prompts of the text-to-3D experiments (paper: 64)")
+    t3d_prompts: int = Field(8, ge=1, description="prompts of the text-to-3D experiments, the first of the n_prompts (paper: 64)")
     sds_iterations: int = Field(150, ge=1, description="SDS steps per scene (threestudio: 10000)")
     sds_guidance: float = Field(20.0, gt=0.0, description="guidance scale of SDS (threestudio: 100)")
     decoupled_iterations: int = Field(40, ge=1, description="diffusion evaluations per decoupled scene")
@@ -90,6 +90,12 @@ class Ch4OrientdreamParams(ChapterParams):
     ring_views: int = Field(8, ge=4, description="renders per scene on the evaluation ring (Fig. 4.7: 0/45/90/...)")
     janus_views: int = Field(16, ge=4, description="renders per scene for the Janus counter")
     mesh_resolution: int = Field(48, ge=8)
+
+    @model_validator(mode="after")
+    def _text_to_3d_prompts_are_prompts(self) -> Ch4OrientdreamParams:
+        if self.t3d_prompts > self.n_prompts:
+            raise ValueError(f"t3d_prompts = {self.t3d_prompts} exceeds n_prompts = {self.n_prompts}: the text-to-3D prompts are the first t3d_prompts of the n_prompts prompts")
+        return self
 
 
 # Builders: the one place where a Chapter 4 parameter becomes a setting of the library.
