@@ -234,7 +234,24 @@ def test_non_inferior_reads_the_interval_against_the_tolerance():
         non_inferior(paired(base, base, "higher"), -0.1)
 
 
-def test_units_for_scales_with_the_square_of_margin_over_effect():
-    c = paired([0.1, -0.1, 0.2, 0.0], 0.0, "higher")
-    assert c.units_for(c.margin) == 4 and c.units_for(c.margin / 2) == 16
+def test_units_for_a_paired_comparison_lets_the_t_quantile_fall_with_the_units():
+    diffs = np.array([0.1, -0.1, 0.2, 0.0])
+    c = paired(diffs, 0.0, "higher")
+    assert c.units_for(c.margin) == 4
+
+    def brute_force(effect):  # the smallest m with t_{0.975, m-1} s / sqrt(m) <= effect, s the sample std of the differences
+        s = diffs.std(ddof=1)
+        return next(m for m in range(4, 100_000) if sps.t.ppf(0.975, m - 1) * s / np.sqrt(m) <= effect)
+
+    for effect in (c.margin / 2, c.margin / 5, 0.01, 0.5):
+        assert c.units_for(effect) == brute_force(effect)
+    # half the margin: 9 units (t_8 = 2.31), not the 16 that keeping t_3 = 3.18 would give
+    assert c.units_for(c.margin / 2) == 9
     assert paired([1.0], 0.0, "higher").units_for(0.5) is None and c.units_for(0.0) is None
+    # a non-inferiority test keeps the paired interval, so the same count
+    assert non_inferior(c, 0.05).units_for(c.margin / 2) == 9
+
+
+def test_units_for_a_rate_scales_with_the_square_of_margin_over_effect():
+    c = two_rates(6, 16, 12, 16, "lower")
+    assert c.units_for(c.margin) == 32 and c.units_for(c.margin / 2) == 128

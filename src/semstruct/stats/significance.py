@@ -70,7 +70,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -174,6 +174,9 @@ class Comparison:
         ``"reproduced"``, ``"contradicted"`` or ``"inconclusive"``.
     method : str
         ``"paired"``, ``"two_rates"``, ``"rate"`` or ``"bootstrap"``.
+    z : float
+        The coverage of the interval, as the standard errors of a normal interval (1.96: 95 %;
+        a paired margin takes the t quantile of that coverage).
     """
 
     effect: float
@@ -184,6 +187,7 @@ class Comparison:
     direction: int
     verdict: Verdict
     method: str
+    z: float = Z_95
 
     @property
     def detectable_effect(self) -> float:
@@ -195,17 +199,26 @@ class Comparison:
         return self.verdict == "reproduced"
 
     def units_for(self, effect: float) -> int | None:
-        r"""Units needed for an effect of size ``effect`` to clear this comparison's margin.
+        r"""Units needed for an effect of size ``effect`` to clear this comparison's margin at the same spread.
 
-        The margin shrinks as :math:`1/\sqrt n` at a fixed spread, so
-        :math:`n' = \lceil n\,(\mathrm{margin} / |\mathrm{effect}|)^2 \rceil` (the normal
-        approximation; at small :math:`n'` the t quantile asks for a few more). ``None`` when
-        the spread is unknown (``n < 2``) or the effect is 0.
+        A paired margin is :math:`t_{q,\,n-1}\, s / \sqrt n`, so the answer is the smallest
+        :math:`n' \ge n` with :math:`t_{q,\,n'-1}\, s / \sqrt{n'} \le |\mathrm{effect}|`: the t
+        quantile falls as units are added, which matters most at 2–8 units (at 3 units it is
+        4.30, at 10 units 2.26). The other rules' margins shrink as :math:`1/\sqrt n`, so there
+        :math:`n' = \lceil n\,(\mathrm{margin} / |\mathrm{effect}|)^2 \rceil`. ``None`` when the
+        spread is unknown (``n < 2``) or the effect is 0.
         """
         effect = abs(_finite("effect", effect))
         if not math.isfinite(self.margin) or effect == 0:
             return None
-        return max(self.n, math.ceil(self.n * (self.margin / effect) ** 2))
+        if not self.method.startswith("paired"):
+            return max(self.n, math.ceil(self.n * (self.margin / effect) ** 2))
+        spread = self.margin * math.sqrt(self.n) / t_quantile(self.z, self.n - 1)  # s, the per-unit standard deviation
+        # t > z at every finite n', so the normal answer is a lower bound; the t answer is a few units above it
+        units = max(self.n, math.ceil((self.z * spread / effect) ** 2))
+        while t_quantile(self.z, units - 1) * spread / math.sqrt(units) > effect:
+            units += 1
+        return units
 
     def text(self, digits: int = 3) -> str:
         """The ledger's ``measured`` text: effect, interval, n, and the detectable effect when inconclusive."""
@@ -229,13 +242,13 @@ class Comparison:
                 "verdict": self.verdict, "text": self.text()}
 
 
-def _make(effect: float, margin: float, n: int, direction: int, method: str) -> Comparison:
-    return Comparison(effect, effect - margin, effect + margin, margin, n, direction, verdict(effect, margin, direction), method)
+def _make(effect: float, margin: float, n: int, direction: int, method: str, z: float) -> Comparison:
+    return Comparison(effect, effect - margin, effect + margin, margin, n, direction, verdict(effect, margin, direction), method, z)
 
 
-def _interval(effect: float, centre: float, margin: float, n: int, direction: int, method: str) -> Comparison:
+def _interval(effect: float, centre: float, margin: float, n: int, direction: int, method: str, z: float) -> Comparison:
     low, high = centre - margin, centre + margin
-    return Comparison(effect, low, high, margin, n, direction, _interval_verdict(low, high, direction), method)
+    return Comparison(effect, low, high, margin, n, direction, _interval_verdict(low, high, direction), method, z)
 
 
 def _vector(name: str, values) -> np.ndarray:
@@ -287,7 +300,7 @@ def paired(a, b, direction: int | str, z: float = Z_95) -> Comparison:
     diff = a - b
     n = diff.size
     margin = t_quantile(z, n - 1) * float(diff.std(ddof=1)) / math.sqrt(n) if n >= 2 else math.inf
-    return _make(float(diff.mean()), margin, n, d, "paired")
+    return _make(float(diff.mean()), margin, n, d, "paired", z)
 
 
 def _count(name: str, successes: float, trials_name: str, trials: float) -> tuple[float, float]:
@@ -336,7 +349,7 @@ def two_rates(successes_a: float, trials_a: float, successes_b: float, trials_b:
     kb, nb = _count("successes_b", successes_b, "trials_b", trials_b)
     pa, pb = (ka + 1) / (na + 2), (kb + 1) / (nb + 2)
     se = math.sqrt(pa * (1 - pa) / (na + 2) + pb * (1 - pb) / (nb + 2))
-    return _interval(ka / na - kb / nb, pa - pb, z * se, int(round(na + nb)), d, "two_rates")
+    return _interval(ka / na - kb / nb, pa - pb, z * se, int(round(na + nb)), d, "two_rates", z)
 
 
 def rate(successes: float, trials: float, reference: float, direction: int | str, z: float = Z_95) -> Comparison:
@@ -374,7 +387,7 @@ def rate(successes: float, trials: float, reference: float, direction: int | str
     if not 0 <= p0 <= 1:
         raise ValueError(f"reference must be a rate in [0, 1], got {reference!r}")
     p = (k + z * z / 2) / (n + z * z)
-    return _interval(k / n - p0, p - p0, z * math.sqrt(p * (1 - p) / (n + z * z)), int(round(n)), d, "rate")
+    return _interval(k / n - p0, p - p0, z * math.sqrt(p * (1 - p) / (n + z * z)), int(round(n)), d, "rate", z)
 
 
 def bootstrap(statistic: Callable[..., float], *samples, direction: int | str, z: float = Z_95,
@@ -435,7 +448,7 @@ def bootstrap(statistic: Callable[..., float], *samples, direction: int | str, z
         raise ValueError("samples are empty: need at least one unit")
     effect = _finite("statistic(*samples)", float(statistic(*arrays)))
     if n < 2:
-        return _make(effect, math.inf, n, d, "bootstrap")
+        return _make(effect, math.inf, n, d, "bootstrap", z)
     rng = np.random.default_rng(seed)
     values = np.empty(n_resamples)
     for r in range(n_resamples):
@@ -445,7 +458,7 @@ def bootstrap(statistic: Callable[..., float], *samples, direction: int | str, z
         raise ValueError("statistic gave NaN or infinite values on a resample")
     tail = float(norm.cdf(-z))
     low, high = (float(v) for v in np.quantile(values, [tail, 1 - tail]))
-    return Comparison(effect, low, high, (high - low) / 2, n, d, _interval_verdict(low, high, d), "bootstrap")
+    return Comparison(effect, low, high, (high - low) / 2, n, d, _interval_verdict(low, high, d), "bootstrap", z)
 
 
 def combine(verdicts: Sequence[str | Comparison], require: Literal["all", "majority"] = "all") -> Verdict:
@@ -558,5 +571,4 @@ def non_inferior(comparison: Comparison, tolerance: float) -> Comparison:
         verdict_ = "contradicted"
     else:
         verdict_ = "inconclusive"
-    return Comparison(comparison.effect, comparison.low, comparison.high, comparison.margin, comparison.n, d,
-                      verdict_, comparison.method + "+non-inferior")
+    return replace(comparison, verdict=verdict_, method=comparison.method + "+non-inferior")
