@@ -30,10 +30,16 @@ def test_output_and_gradients_equal_conv3d(dims, k, bias):
     torch.testing.assert_close(fast.weight.grad, plain.weight.grad, rtol=0, atol=1e-10)
 
 
-def test_batches_and_thin_volumes_use_the_plain_convolution():
+def test_batches_and_thin_volumes_use_the_plain_convolution(monkeypatch):
     plain, fast = _pair(2, 3, 3, True)
+    plain_calls = []
+    conv3d_forward = torch.nn.Conv3d.forward
+    monkeypatch.setattr(torch.nn.Conv3d, "forward", lambda self, x: plain_calls.append(self) or conv3d_forward(self, x))
     for x in (torch.randn(3, 2, 5, 4, 4, dtype=torch.float64), torch.randn(1, 2, 1, 4, 4, dtype=torch.float64)):
         torch.testing.assert_close(fast(x), plain(x), rtol=0, atol=1e-12)
+    assert plain_calls.count(fast) == 2
+    fast(torch.randn(1, 2, 5, 4, 4, dtype=torch.float64))  # a single volume of several planes is split instead
+    assert plain_calls.count(fast) == 2
 
 
 def test_state_dict_is_that_of_conv3d():
