@@ -243,6 +243,7 @@ profiles:
       size: 112
       actor_scale: 1.0
       width: 1.0
+      rgb_input: pixels
       lr: 0.1
       optimizer: sgd
       epochs: 50
@@ -502,6 +503,7 @@ ch6_cuts:
   flow_method: farneback
   width: 0.25
   stem_pool: true
+  rgb_input: differences
   workers: 0
   epochs: 6
   patience: 3

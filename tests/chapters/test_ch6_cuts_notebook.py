@@ -64,7 +64,7 @@ def test_fig_6_6_csv_and_figures(out):
         np.testing.assert_array_equal(df["offset"], offsets)
         assert {"mean", "std"} <= set(df.columns)
     figures = {p.name for p in (out / "figures").glob("*.png")}
-    assert {"fig_6_6_score_vs_offset.png", "fig_6_9_test_video.png", "fig_6_9_bikes.png"} <= figures
+    assert {"fig_6_6_score_vs_offset.png", "fig_6_9_test_video.png", "fig_6_9_bikes.png", "table_6_1_accuracy.png"} <= figures
     agreement = pd.read_csv(out / "tables" / "table_6_2_agreement.csv", index_col=0)
     assert list(agreement.index) == ["GT (editor boundaries)", "model peaks vs valleys"]
 
@@ -75,7 +75,17 @@ def test_saved_tool_model_is_label_free_and_loads(out):
     metrics = json.loads((out / "metrics.json").read_text())
     tool_row = TABLE_6_1[metrics["tool_model_row"] - 1]
     assert "mask" not in tool_row.channels and tuple(models.channels) == tool_row.channels
+    assert models.rgb_input == "differences"  # the smoke profile keeps the CPU default
     assert metrics["cut_detection"]["recall"] > 0.9
+
+
+def test_the_ceiling_is_a_fitted_threshold_on_hidden_suitability(out):
+    ceiling = json.loads((out / "metrics.json").read_text())["suitability_ceiling"]
+    assert set(ceiling) == {"start", "end"}
+    for values in ceiling.values():
+        assert set(values) == {"threshold", "fit", "train", "test"}
+        assert 0.0 <= values["threshold"] <= 1.0 + 1e-9  # at most just above the largest suitability
+        assert all(0.0 <= values[k] <= 1.0 for k in ("fit", "train", "test"))
 
 
 def test_recording_has_video_scores_and_cut_markers(out):

@@ -41,6 +41,9 @@ class Ch6CutsParams(ChapterParams):
     flow_method: Literal["farneback", "dis"] = "farneback"
     width: float = Field(0.25, gt=0.0, le=1.0, description="R3D-18 width multiplier (paper: 1)")
     stem_pool: bool = Field(True, description="max-pool after the R3D stem, giving Fig. 6.2's feature-map sizes")
+    rgb_input: Literal["pixels", "differences"] = Field(
+        "differences", description="RGB as pixel values (§6.4.1) or as the first frame and frame-to-frame differences"
+    )
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
     )
@@ -88,7 +91,7 @@ class Ch6CutsParams(ChapterParams):
 
 
 def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
-    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width`` and ``stem_pool``, SGD (``lr``, ``momentum``,
+    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, ``stem_pool`` and ``rgb_input``, SGD (``lr``, ``momentum``,
     ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
     ``projection_dim``, Fig. 6.3's ``curriculum`` and the ``seed``."""
     from semstruct.methods.cuts.table import CutTrainSettings
@@ -96,6 +99,7 @@ def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
     return CutTrainSettings(
         width=params.width,
         stem_pool=params.stem_pool,
+        rgb_input=params.rgb_input,
         epochs=params.epochs,
         lr=params.lr,
         momentum=params.momentum,

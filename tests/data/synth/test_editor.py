@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semstruct.data.synth.editor import EditedVideo, boundary_probabilities, simulate_edit
+from semstruct.data.synth.editor import EditedVideo, boundary_probabilities, edited_suitability, simulate_edit
 from semstruct.data.synth.footage import generate_footage
 
 
@@ -64,3 +64,19 @@ def test_rejects_mismatched_footage(footages):
     other = generate_footage(np.random.default_rng(9), n_frames=40, width=64)
     with pytest.raises(ValueError, match="footage 1"):
         simulate_edit([footages[0], other], np.random.default_rng(0))
+
+
+def test_edited_suitability_follows_each_frame_back_to_its_take(footages):
+    v = simulate_edit(footages, np.random.default_rng(4))
+    suit = edited_suitability(v, footages)
+    assert suit.shape == (len(v.frames),)
+    shot_starts = np.concatenate([[0], v.cuts])
+    for f in range(len(v.frames)):
+        j = int(np.searchsorted(shot_starts, f, side="right")) - 1
+        fi, start, _ = v.sources[j]
+        source_frame = start + f - shot_starts[j]
+        np.testing.assert_array_equal(v.frames[f], footages[fi].frames[source_frame])
+        assert suit[f] == footages[fi].suitability[source_frame]
+    one_shot_of_take_2 = EditedVideo(v.frames[:10], v.fps, v.class_maps[:10], np.zeros(0, np.int64), [(2, 0, 10)])
+    with pytest.raises(ValueError, match="index 3 footages, got 2"):
+        edited_suitability(one_shot_of_take_2, footages[:2])

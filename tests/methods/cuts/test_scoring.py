@@ -22,10 +22,11 @@ CHANNELS = ("rgb", "flow")
 FPS, SIZE, T = 16.0, 32, 64
 
 
-def _tiny_models(seed=0, channels=CHANNELS, stem_pool=False):
+def _tiny_models(seed=0, channels=CHANNELS, stem_pool=False, rgb_input="pixels"):
     torch.manual_seed(seed)
-    nets = [CutModel(channels, width=0.125, stem_pool=stem_pool).eval() for _ in range(2)]
-    return CutModels(start=nets[0], end=nets[1], channels=channels, width=0.125, size=SIZE, fps=FPS, stem_pool=stem_pool)
+    nets = [CutModel(channels, width=0.125, stem_pool=stem_pool, rgb_input=rgb_input).eval() for _ in range(2)]
+    return CutModels(start=nets[0], end=nets[1], channels=channels, width=0.125, size=SIZE, fps=FPS, stem_pool=stem_pool,
+                     rgb_input=rgb_input)
 
 
 @pytest.fixture(scope="module")
@@ -106,18 +107,34 @@ def test_candidate_clip_length_limits():
     assert candidate_clip(curves, [], ends) is None
 
 
-@pytest.mark.parametrize("stem_pool", [False, True])
-def test_save_load_round_trip(tmp_path, video, stem_pool):
-    # The stem pool has no weights: only the stored configuration can rebuild the same network.
-    models = _tiny_models(stem_pool=stem_pool)
+@pytest.mark.parametrize(("stem_pool", "rgb_input"), [(False, "pixels"), (True, "pixels"), (True, "differences")])
+def test_save_load_round_trip(tmp_path, video, stem_pool, rgb_input):
+    # Neither the stem pool nor the RGB input has weights: only the stored configuration can rebuild the same network.
+    models = _tiny_models(stem_pool=stem_pool, rgb_input=rgb_input)
+    for net in (models.start, models.end):
+        net.first_frame_std.fill_(2.0)  # as if fitted: the file must carry the first frame's statistics too
     path = save_cut_models(tmp_path / "sub" / "models.pt", models)
     back = load_cut_models(path)
-    assert back.config == models.config and back.stem_pool == stem_pool
+    assert back.config == models.config and back.stem_pool == stem_pool and back.rgb_input == rgb_input
+    assert back.start.rgb_input == rgb_input and float(back.end.first_frame_std[0]) == 2.0
     frames, flow = video
     batch = collate([clip_tensor(frames, flow, None, np.arange(i, i + 16), channels=CHANNELS) for i in range(4)])
     with torch.no_grad():
         for task in ("start", "end"):
             assert torch.equal(getattr(models, task)(batch), getattr(back, task)(batch))
+
+
+def test_a_file_from_before_rgb_differences_loads_as_pixels(tmp_path):
+    models = _tiny_models()
+    path = save_cut_models(tmp_path / "models.pt", models)
+    blob = torch.load(path, weights_only=True)
+    del blob["config"]["rgb_input"]
+    for task in ("start", "end"):
+        del blob[task]["first_frame_mean"], blob[task]["first_frame_std"]
+    torch.save(blob, path)
+    back = load_cut_models(path)
+    assert back.rgb_input == "pixels" and back.start.rgb_input == "pixels"
+    assert torch.equal(back.start.r3d.fc.weight, models.start.r3d.fc.weight)
 
 
 def test_load_errors(tmp_path):

@@ -177,6 +177,45 @@ def test_input_normalization_standardises_dense_channels_and_is_saved():
     torch.testing.assert_close(copy.inputs(batch), x)
 
 
+def test_rgb_differences_are_standardised_apart_from_the_first_frame():
+    """With ``rgb_input="differences"`` the network sees frame 0's pixels and then frame-to-frame changes, each
+    standardised with its own training statistics; flow keeps its own. Checked against a direct computation."""
+    rng = np.random.default_rng(1)
+    clips = [
+        {"rgb": torch.rand(3, T, 8, 8) * 0.1 + float(rng.uniform(0.2, 0.8)), "flow": torch.from_numpy(0.02 * rng.standard_normal((2, T, 8, 8)).astype(np.float32)), "target": 0.0}
+        for _ in range(6)
+    ]
+    model = CutModel(("rgb", "flow"), width=0.125, rgb_input="differences")
+    model.fit_input_normalization(clips)
+    batch = collate(clips)
+    x = model.inputs(batch)
+    rgb = batch["rgb"].double()
+    first, changes = rgb[:, :, 0], rgb.diff(dim=2)
+    standard = lambda v, dims: (v - v.mean(dim=dims, keepdim=True)) / v.std(dim=dims, keepdim=True)  # noqa: E731
+    torch.testing.assert_close(x[:, :3, 0].double(), standard(first.transpose(0, 1), (1, 2, 3)).transpose(0, 1), atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(x[:, :3, 1:].double(), standard(changes.transpose(0, 1), (1, 2, 3, 4)).transpose(0, 1), atol=1e-4, rtol=1e-4)
+    flow = batch["flow"].double()
+    torch.testing.assert_close(x[:, 3:].double(), standard(flow.transpose(0, 1), (1, 2, 3, 4)).transpose(0, 1), atol=1e-4, rtol=1e-4)
+    pixels = CutModel(("rgb", "flow"), width=0.125)
+    pixels.fit_input_normalization(clips)
+    torch.testing.assert_close(pixels.inputs(batch)[:, :3].double(), standard(rgb.transpose(0, 1), (1, 2, 3, 4)).transpose(0, 1), atol=1e-4, rtol=1e-4)
+    with pytest.raises(ValueError, match="rgb_input must be one of \\('pixels', 'differences'\\), got 'edges'"):
+        CutModel(("rgb",), rgb_input="edges")
+
+
+def test_the_rgb_input_is_part_of_a_training_s_identity(tmp_path, monkeypatch):
+    """A stored pixel-input training is not restored for a differences model with the same weights and clips."""
+    monkeypatch.setenv("SEMSTRUCT_CHECKPOINTS", str(tmp_path))
+    clips = _toy_clips(8, 0)
+    histories = {}
+    for rgb_input in ("pixels", "differences"):
+        torch.manual_seed(0)
+        model = CutModel(("rgb",), width=0.125, rgb_input=rgb_input)
+        _, histories[rgb_input] = train_classifier(model, clips, clips, epochs=1, lr=LR, batch_size=4, progress=False)
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("cut_xe-")]) == 2
+    assert histories["pixels"].train_loss != histories["differences"].train_loss
+
+
 def test_mask_only_model_has_no_dense_statistics():
     model = CutModel(("mask",), width=0.125)
     assert model.dense_mean.numel() == 0

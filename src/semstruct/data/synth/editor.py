@@ -16,7 +16,7 @@ import numpy as np
 
 from semstruct.data.synth.footage import RawFootage
 
-__all__ = ["EditedVideo", "simulate_edit", "boundary_probabilities"]
+__all__ = ["EditedVideo", "simulate_edit", "boundary_probabilities", "edited_suitability"]
 
 
 @dataclass(frozen=True)
@@ -142,3 +142,15 @@ def simulate_edit(
     class_maps = np.concatenate([footages[i].class_maps[s:e] for i, s, e in sources])
     cuts = np.cumsum([e - s for _, s, e in sources])[:-1].astype(np.int64)
     return EditedVideo(frames=frames, fps=fps, class_maps=class_maps, cuts=cuts, sources=sources)
+
+
+def edited_suitability(edit: EditedVideo, footages: list[RawFootage]) -> np.ndarray:
+    """The hidden ground-truth suitability ``(T,) float64`` of every frame of an edited video.
+
+    Frame ``f`` of shot ``j`` (``edit.sources[j] = (footage, start, end)``) is frame
+    ``start + f - cuts[j-1]`` of that footage, so its suitability is the footage's there.
+    ``footages`` are the takes ``edit`` was made from, in the order its sources index.
+    """
+    if any(fi >= len(footages) for fi, _, _ in edit.sources):
+        raise ValueError(f"the edit's sources index {max(fi for fi, _, _ in edit.sources) + 1} footages, got {len(footages)}")
+    return np.concatenate([footages[fi].suitability[start:end] for fi, start, end in edit.sources])

@@ -13,6 +13,7 @@ Modules:
 * :mod:`~semstruct.methods.cuts.recording` — Rerun logging of a video with its cut-suitability curves (Chapter 6, Fig. 6.9).
 * :mod:`~semstruct.methods.cuts.scoring` — Dense cut-suitability curves and the editing aids of §6.6 (Fig. 6.9).
 * :mod:`~semstruct.methods.cuts.suggestion` — The "where to cut" tool of §6.6 (Fig. 6.9): cut suggestions for a user's video.
+* :mod:`~semstruct.methods.cuts.suitability_ceiling` — The accuracy a cut classifier could reach on this data: the hidden suitability at each clip's boundary.
 * :mod:`~semstruct.methods.cuts.table` — The ten rows of Table 6.1: which inputs, which loss, and how each row is trained and scored.
 * :mod:`~semstruct.methods.cuts.training` — Training of the cut classifier (§6.4.1–§6.4.3): cross-entropy, supervised contrastive, curriculum.
 * :mod:`~semstruct.methods.cuts.training_plot` — Training curves of the Table 6.1 rows: validation loss of the cross-entropy models and the SupCon losses (Eq. (6.1)) of the contrastive ones, per task.
@@ -52,6 +53,7 @@ __getattr__, __dir__, __all__ = lazy_api(
         "score_curves": "scoring",
         "split_by_video": "dataset",
         "suggest_cuts": "suggestion",
+        "suitability_ceiling": "suitability_ceiling",
         "task_clips": "dataset",
         "train_row": "table",
     },

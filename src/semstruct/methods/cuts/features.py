@@ -12,7 +12,8 @@ channels inside :class:`semstruct.methods.cuts.training.CutModel`.
   user-supplied instance-segmentation callable.
 * :func:`clip_tensor` cuts one clip out of per-frame arrays; :func:`collate` stacks clips
   into a dict batch and :func:`assemble_inputs` concatenates its dense channels into a
-  :class:`ClipBatch`.
+  :class:`ClipBatch`, with the RGB frames as pixel values (§6.4.1) or as the first frame
+  followed by frame-to-frame differences (:func:`rgb_differences`, see :data:`RGB_INPUTS`).
 
 Label space. The dissertation's Mask R-CNN "has 81 classes": background plus the 80 COCO
 object categories, indexed contiguously (Detectron / Matterport convention). torchvision's
@@ -50,6 +51,8 @@ __all__ = [
     "canonical_channels",
     "collate",
     "ClipBatch",
+    "RGB_INPUTS",
+    "rgb_differences",
     "assemble_inputs",
     "input_channels",
 ]
@@ -66,6 +69,15 @@ MASK_OUT_CHANNELS = 3
 FLOW_SCALE_PX = 4.0
 """Flow is divided by this many pixels per frame, so that typical motions of a few pixels
 at 112 × 112 and below land in about [−1, 1], the range of the RGB input."""
+
+RGB_INPUTS = ("pixels", "differences")
+"""How the RGB frames enter the network. ``"pixels"``: the pixel values of §6.4.1.
+``"differences"``: the first frame, then each frame minus the one before
+(:func:`rgb_differences`), the same information (a cumulative sum gives the pixels back),
+with the static appearance of the shot split from its change. On a few hundred training
+clips an R3D fed pixels fits the shots' appearance and stays at chance on held-out videos,
+where the same network fed differences learns the motion cue (the CPU profiles' choice; the
+``paper`` profile, at the dissertation's scale, keeps pixels)."""
 
 N_COCO_CLASSES = 81
 """Background + the 80 COCO categories, the Mask R-CNN label space of §6.4.1."""
@@ -391,18 +403,34 @@ class ClipBatch:
     labels: torch.Tensor | None
 
 
-def assemble_inputs(batch: Mapping[str, torch.Tensor], channels: Sequence[str]) -> ClipBatch:
+def rgb_differences(rgb: torch.Tensor) -> torch.Tensor:
+    """``[B, 3, T, H, W]`` RGB clips → the same shape: frame 0 as it is, frame ``t`` minus frame ``t − 1`` after it.
+
+    Invertible: ``torch.cumsum(out, dim=2)`` gives ``rgb`` back.
+    """
+    if rgb.dim() != 5:
+        raise ValueError(f"rgb must be [B, 3, T, H, W], got shape {tuple(rgb.shape)}")
+    return torch.cat([rgb[:, :, :1], rgb.diff(dim=2)], dim=2)
+
+
+def assemble_inputs(batch: Mapping[str, torch.Tensor], channels: Sequence[str], *, rgb_input: str = "pixels") -> ClipBatch:
     """Concatenate the selected dense channels of a dict batch (RGB, then flow) into a :class:`ClipBatch`.
 
-    The mask channel is passed on as integer labels; its projection belongs to the model
-    (:class:`semstruct.methods.cuts.training.CutModel`) because it is learned.
+    ``rgb_input`` (one of :data:`RGB_INPUTS`) says whether the RGB frames go in as pixel
+    values or as :func:`rgb_differences`. The mask channel is passed on as integer labels;
+    its projection belongs to the model (:class:`semstruct.methods.cuts.training.CutModel`)
+    because it is learned.
     """
+    if rgb_input not in RGB_INPUTS:
+        raise ValueError(f"rgb_input must be one of {RGB_INPUTS}, got {rgb_input!r}")
     channels = canonical_channels(channels)
     keys = ["labels" if c == "mask" else c for c in channels]
     missing = [k for k in keys if k not in batch]
     if missing:
         raise KeyError(f"batch lacks {missing} for channels {channels}")
     dense = [batch[c].float() for c in channels if c in DENSE_CHANNELS]
+    if "rgb" in channels and rgb_input == "differences":
+        dense[0] = rgb_differences(dense[0])
     return ClipBatch(
         dense=torch.cat(dense, dim=1) if dense else None,
         labels=batch["labels"] if "mask" in channels else None,

@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["FEATURES", "motion_statistics", "motion_reference"]
+__all__ = ["FEATURES", "is_positive", "motion_statistics", "motion_reference"]
 
 FEATURES = ("rgb differences", "flow magnitude", "both")
 """The feature sets of :func:`motion_reference`."""
@@ -44,7 +44,8 @@ def motion_statistics(clips: Sequence[Mapping]) -> dict[str, np.ndarray]:
     return {"rgb differences": differences, "flow magnitude": magnitude, "both": np.concatenate([differences, magnitude], axis=1)}
 
 
-def _positive(clips: Sequence[Mapping]) -> np.ndarray:
+def is_positive(clips: Sequence[Mapping]) -> np.ndarray:
+    """``(N,) bool``: a clip counts as positive at a soft target of at least 0.5 (§6.4.1's labels 1 and 0.5)."""
     return np.array([float(c["target"]) >= 0.5 for c in clips])
 
 
@@ -72,11 +73,11 @@ def motion_reference(
 
     out: dict[tuple[str, str], dict[str, float]] = {}
     for task, clips in fit.items():
-        y = _positive(clips)
+        y = is_positive(clips)
         if y.all() or not y.any():
             raise ValueError(f"the {task} fit clips hold one class only: nothing to separate")
         x = motion_statistics(clips)
-        scored = {split: (motion_statistics(c), _positive(c)) for split, c in evaluation[task].items()}
+        scored = {split: (motion_statistics(c), is_positive(c)) for split, c in evaluation[task].items()}
         for name in FEATURES:
             model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(x[name], y)
             out[(task, name)] = {split: float(model.score(xs[name], ys)) for split, (xs, ys) in scored.items()}

@@ -69,6 +69,9 @@ class CutModels:
     stem_pool : bool
         whether the R3D has the max-pool after its stem (:class:`~semstruct.nn.r3d.R3D18`);
         it has no weights, so the file must say it. Files written without it have none.
+    rgb_input : str
+        how the models read RGB, pixel values or differences
+        (:data:`~semstruct.methods.cuts.features.RGB_INPUTS`). Files written without it read pixels.
     seconds, n
         clip length and frames per clip (2 s, 16 frames in §6.4.1).
     """
@@ -83,6 +86,7 @@ class CutModels:
     seconds: float = 2.0
     n: int = 16
     stem_pool: bool = False
+    rgb_input: str = "pixels"
 
     @property
     def config(self) -> dict:
@@ -93,6 +97,7 @@ class CutModels:
             "fps": self.fps,
             "flow_method": self.flow_method,
             "stem_pool": self.stem_pool,
+            "rgb_input": self.rgb_input,
             "seconds": self.seconds,
             "n": self.n,
         }
@@ -134,8 +139,12 @@ def load_cut_models(path: str | Path) -> CutModels:
     nets = []
     with checkpoint_contents(path, what):
         for task in ("start", "end"):
-            net = CutModel(cfg["channels"], width=cfg["width"], stem_pool=bool(cfg.get("stem_pool", False)))
-            net.load_state_dict(blob[task])
+            net = CutModel(cfg["channels"], width=cfg["width"], stem_pool=bool(cfg.get("stem_pool", False)),
+                           rgb_input=cfg.get("rgb_input", "pixels"))
+            state = dict(blob[task])
+            for key in ("first_frame_mean", "first_frame_std"):  # files from before RGB differences: pixels need none
+                state.setdefault(key, net.state_dict()[key])
+            net.load_state_dict(state)
             nets.append(net.eval())
     return CutModels(
         start=nets[0],
@@ -148,6 +157,7 @@ def load_cut_models(path: str | Path) -> CutModels:
         seconds=float(cfg["seconds"]),
         n=int(cfg["n"]),
         stem_pool=bool(cfg.get("stem_pool", False)),
+        rgb_input=cfg.get("rgb_input", "pixels"),
     )
 
 

@@ -36,6 +36,7 @@ from semstruct.methods.cuts.features import (
     DENSE_CHANNELS,
     MASK_OUT_CHANNELS,
     N_COCO_CLASSES,
+    RGB_INPUTS,
     assemble_inputs,
     canonical_channels,
     collate,
@@ -97,6 +98,8 @@ class CutModel(nn.Module):
     mask labels go through a :class:`MaskProjection` (81 classes → 3 channels), then RGB,
     flow and projected mask are concatenated, in that order, into the
     ``3·rgb + 2·flow + 3·mask`` input channels of an :class:`R3D18` (8 for all three).
+    ``rgb_input`` is how the RGB frames enter (:data:`~semstruct.methods.cuts.features.RGB_INPUTS`):
+    pixel values, or the first frame and the frame-to-frame differences after it.
 
     Shapes:
         ``forward``: dict batch (``"rgb" [B, 3, T, H, W]``, ``"flow" [B, 2, T, H, W]``,
@@ -112,9 +115,13 @@ class CutModel(nn.Module):
         n_outputs: int = 2,
         n_classes: int = N_COCO_CLASSES,
         stem_pool: bool = False,
+        rgb_input: str = "pixels",
     ) -> None:
         super().__init__()
+        if rgb_input not in RGB_INPUTS:
+            raise ValueError(f"rgb_input must be one of {RGB_INPUTS}, got {rgb_input!r}")
         self.channels = canonical_channels(channels)
+        self.rgb_input = rgb_input
         self.mask_projection = None
         if "mask" in self.channels:
             self.mask_projection = MaskProjection(n_classes, MASK_OUT_CHANNELS)
@@ -122,10 +129,17 @@ class CutModel(nn.Module):
             nn.init.normal_(self.mask_projection.conv.weight)
             nn.init.zeros_(self.mask_projection.conv.bias)
         n_dense = sum(DENSE_CHANNELS[c] for c in self.channels if c in DENSE_CHANNELS)
-        # Per-channel standardisation of RGB and flow, set from training clips by fit_input_normalization.
+        # Per-channel standardisation of RGB and flow, set from training clips by fit_input_normalization;
+        # with RGB differences the first frame (pixel values) has statistics of its own.
         self.register_buffer("dense_mean", torch.zeros(n_dense))
         self.register_buffer("dense_std", torch.ones(n_dense))
+        self.register_buffer("first_frame_mean", torch.zeros(DENSE_CHANNELS["rgb"]))
+        self.register_buffer("first_frame_std", torch.ones(DENSE_CHANNELS["rgb"]))
         self.r3d = R3D18(in_channels=input_channels(self.channels), width=width, n_outputs=n_outputs, stem_pool=stem_pool)
+
+    @property
+    def _split_first_frame(self) -> bool:
+        return self.rgb_input == "differences" and "rgb" in self.channels
 
     @torch.no_grad()
     def fit_input_normalization(self, clips: Sequence[Clip], *, max_clips: int = 256) -> None:
@@ -134,21 +148,35 @@ class CutModel(nn.Module):
         RGB lies in [0, 1] while flow is a fraction of a pixel per frame at small frame
         sizes; concatenated raw, RGB would dominate the first convolution (Fig. 6.2), so
         each dense channel is standardised with statistics of (the first ``max_clips`` of)
-        the training clips, as image models normalise with dataset statistics. The values
-        are buffers, saved and loaded with the weights.
+        the training clips, as image models normalise with dataset statistics. With RGB
+        differences, the differences and the first frame (pixel values, some ten times
+        larger) are standardised separately. The values are buffers, saved and loaded with
+        the weights.
         """
         if len(self.dense_mean) == 0 or not clips:
             return
-        dense = assemble_inputs(collate(list(clips[:max_clips])), self.channels).dense
+        dense = assemble_inputs(collate(list(clips[:max_clips])), self.channels, rgb_input=self.rgb_input).dense
+        rest = dense[:, :, 1:] if self._split_first_frame and dense.shape[2] > 1 else dense
         self.dense_mean.copy_(dense.mean(dim=(0, 2, 3, 4)))
         self.dense_std.copy_(dense.std(dim=(0, 2, 3, 4)).clamp(min=1e-6))
+        if self._split_first_frame:
+            rgb = slice(0, DENSE_CHANNELS["rgb"])
+            self.dense_mean[rgb] = rest[:, rgb].mean(dim=(0, 2, 3, 4))
+            self.dense_std[rgb] = rest[:, rgb].std(dim=(0, 2, 3, 4)).clamp(min=1e-6)
+            self.first_frame_mean.copy_(dense[:, rgb, 0].mean(dim=(0, 2, 3)))
+            self.first_frame_std.copy_(dense[:, rgb, 0].std(dim=(0, 2, 3)).clamp(min=1e-6))
 
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2 (RGB and flow standardised)."""
-        parts = assemble_inputs(batch, self.channels)
+        parts = assemble_inputs(batch, self.channels, rgb_input=self.rgb_input)
         tensors = []
         if parts.dense is not None:
-            tensors.append((parts.dense - self.dense_mean[:, None, None, None]) / self.dense_std[:, None, None, None])
+            dense = (parts.dense - self.dense_mean[:, None, None, None]) / self.dense_std[:, None, None, None]
+            if self._split_first_frame:
+                n_rgb = DENSE_CHANNELS["rgb"]
+                first = (parts.dense[:, :n_rgb, :1] - self.first_frame_mean[:, None, None, None]) / self.first_frame_std[:, None, None, None]
+                dense = torch.cat([torch.cat([first, dense[:, :n_rgb, 1:]], dim=2), dense[:, n_rgb:]], dim=1)
+            tensors.append(dense)
         if self.mask_projection is not None:
             tensors.append(self.mask_projection(parts.labels))
         return torch.cat(tensors, dim=1)
@@ -367,7 +395,7 @@ def train_classifier(
     opt_name, optimizer = optimizer, make_optimizer(optimizer, params, lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
     config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience,
-              "seed": seed, "linear_probe": linear_probe}
+              "seed": seed, "linear_probe": linear_probe, "rgb_input": model.rgb_input}
     # The key takes the weights before the input statistics are fitted and the clips before the
     # probe embeds them: both are float reductions whose last bits follow the thread count.
     run = TrainingRun("cut_probe" if linear_probe else "cut_xe", config, (train_clips, val_clips), code=__name__)
@@ -570,7 +598,8 @@ def train_contrastive(
     generator = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
     config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience, "seed": seed,
-              "temperature": temperature, "projection_dim": projection_dim, "temporal_augmentation": temporal_augmentation}
+              "temperature": temperature, "projection_dim": projection_dim, "temporal_augmentation": temporal_augmentation,
+              "rgb_input": model.rgb_input}
     run = TrainingRun("cut_supcon", config, (_distinct_pools(clips_for, epochs), val_clips), code=__name__)
     run.track(modules={"model": model, "head": head}, optimizers={"sgd": optimizer}, generators={"batches": generator},
               numpy_rngs={"views": rng})
