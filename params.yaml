@@ -115,6 +115,7 @@ profiles:
       ablation_queries: [4]
     ch6_cuts:
       n_videos: 6
+      test_fraction: 0.4
       takes_per_video: 2
       take_seconds: 24.0
       n_clips: [3, 4]
@@ -239,6 +240,7 @@ profiles:
       ablation_queries: [25, 50, 100]
     ch6_cuts:
       n_videos: 4000
+      test_fraction: 0.2
       fps: 24.0
       size: 112
       actor_scale: 1.0
@@ -486,7 +488,7 @@ ch7_omniplane:
 # Chapter 6 Learning where to cut (notebooks/ch6_cuts.ipynb)
 ch6_cuts:
   seed: 0
-  n_videos: 72
+  n_videos: 108
   takes_per_video: 2
   take_seconds: 30.0
   fps: 16.0
@@ -495,7 +497,7 @@ ch6_cuts:
   clip_seconds: [4.0, 10.0]
   n_clips: [4, 6]
   editor_noise: 0.1
-  test_fraction: 0.4
+  test_fraction: 0.6
   val_fraction: 0.3
   negatives_per_cut: 1.0
   negative_distance_s: 2.0

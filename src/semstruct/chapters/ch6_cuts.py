@@ -20,7 +20,7 @@ __all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings", "row_wor
 class Ch6CutsParams(ChapterParams):
     """Chapter 6: learning where to cut from (simulated) edited videos."""
 
-    n_videos: int = Field(72, ge=4, description="edited videos in the corpus (80/20 train/test by video)")
+    n_videos: int = Field(108, ge=4, description="edited videos in the corpus, split into train and test by video")
     takes_per_video: int = Field(2, ge=1, description="raw takes the editor cuts each video from")
     take_seconds: float = Field(30.0, ge=10.0, description="length of a raw take, seconds")
     fps: float = Field(16.0, gt=8.0, le=60.0, description="frame rate of the footage (> 8 so TA can resample)")
@@ -33,7 +33,9 @@ class Ch6CutsParams(ChapterParams):
         default_factory=lambda: [4, 6], min_length=2, max_length=2, description="shots per edited video"
     )
     editor_noise: Probability = Field(0.1, description="share of the editor's boundaries placed at random")
-    test_fraction: float = Field(0.4, gt=0.0, lt=1.0, description="videos held out for testing")
+    test_fraction: float = Field(
+        0.6, gt=0.0, lt=1.0, description="videos held out for testing (paper: 0.2; more at CPU scale, where scoring is cheap and training is not)"
+    )
     val_fraction: float = Field(0.3, gt=0.0, lt=1.0, description="training videos used for early stopping")
     negatives_per_cut: float = Field(1.0, gt=0.0, description="negative clips per detected cut")
     negative_distance_s: float = Field(2.0, ge=0.0, description="negatives keep this far from cuts (N of §6.4.1)")
