@@ -156,15 +156,15 @@ class CutModel(nn.Module):
         if len(self.dense_mean) == 0 or not clips:
             return
         dense = assemble_inputs(collate(list(clips[:max_clips])), self.channels, rgb_input=self.rgb_input).dense
-        rest = dense[:, :, 1:] if self._split_first_frame and dense.shape[2] > 1 else dense
         self.dense_mean.copy_(dense.mean(dim=(0, 2, 3, 4)))
         self.dense_std.copy_(dense.std(dim=(0, 2, 3, 4)).clamp(min=1e-6))
         if self._split_first_frame:
-            rgb = slice(0, DENSE_CHANNELS["rgb"])
-            self.dense_mean[rgb] = rest[:, rgb].mean(dim=(0, 2, 3, 4))
-            self.dense_std[rgb] = rest[:, rgb].std(dim=(0, 2, 3, 4)).clamp(min=1e-6)
-            self.first_frame_mean.copy_(dense[:, rgb, 0].mean(dim=(0, 2, 3)))
-            self.first_frame_std.copy_(dense[:, rgb, 0].std(dim=(0, 2, 3)).clamp(min=1e-6))
+            first, changes = dense[:, : DENSE_CHANNELS["rgb"], 0], dense[:, : DENSE_CHANNELS["rgb"], 1:]
+            self.first_frame_mean.copy_(first.mean(dim=(0, 2, 3)))
+            self.first_frame_std.copy_(first.std(dim=(0, 2, 3)).clamp(min=1e-6))
+            if changes.shape[2]:
+                self.dense_mean[: DENSE_CHANNELS["rgb"]] = changes.mean(dim=(0, 2, 3, 4))
+                self.dense_std[: DENSE_CHANNELS["rgb"]] = changes.std(dim=(0, 2, 3, 4)).clamp(min=1e-6)
 
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2 (RGB and flow standardised)."""
