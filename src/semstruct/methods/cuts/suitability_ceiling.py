@@ -59,10 +59,10 @@ def best_threshold(values: np.ndarray, positive: np.ndarray) -> tuple[float, flo
     if values.shape != positive.shape or values.ndim != 1 or not len(values):
         raise ValueError(f"values and positive must be equal-length non-empty vectors, got {values.shape} and {positive.shape}")
     candidates = np.append(np.unique(values), np.nextafter(values.max(), np.inf))
+    by_value = np.argsort(values)
     # Clips at or above candidate k: the positives among them are right, the negatives below them are right.
-    order = np.searchsorted(np.sort(values), candidates, side="left")
-    pos_sorted = positive[np.argsort(values, kind="stable")]
-    pos_below = np.concatenate([[0], np.cumsum(pos_sorted)])[order]
+    order = np.searchsorted(values[by_value], candidates, side="left")
+    pos_below = np.concatenate([[0], np.cumsum(positive[by_value])])[order]
     neg_below = order - pos_below
     correct = (positive.sum() - pos_below) + neg_below
     k = int(np.argmax(correct))
