@@ -246,6 +246,7 @@ profiles:
       actor_scale: 1.0
       width: 1.0
       rgb_input: pixels
+      mask_input: labels
       lr: 0.1
       optimizer: sgd
       epochs: 50
@@ -506,6 +507,7 @@ ch6_cuts:
   width: 0.25
   stem_pool: true
   rgb_input: differences
+  mask_input: differences
   workers: 0
   epochs: 6
   patience: 3

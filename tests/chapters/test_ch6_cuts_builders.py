@@ -13,7 +13,7 @@ SETTINGS_CLASSES = ("semstruct.methods.cuts.table:CutTrainSettings",)
 #: Every value differs from its default, so a parameter that does not arrive shows.
 CHANGED = Ch6CutsParams(
     seed=5, width=0.5, epochs=3, lr=0.05, momentum=0.8, batch_size=12, patience=2, temperature=0.1, projection_dim=32,
-    curriculum=[2, 3], negatives_per_cut=2.0, negative_distance_s=1.5, soft_per_cut=2, rgb_input="pixels",
+    curriculum=[2, 3], negatives_per_cut=2.0, negative_distance_s=1.5, soft_per_cut=2, rgb_input="pixels", mask_input="labels",
 )
 
 
@@ -25,7 +25,7 @@ def test_changed_values_differ_from_the_defaults():
 def test_cut_train_settings_take_every_parameter():
     s = cut_train_settings(CHANGED)
     assert isinstance(s, CutTrainSettings)
-    for name in ("width", "rgb_input", "epochs", "lr", "momentum", "batch_size", "patience", "temperature", "projection_dim", "seed"):
+    for name in ("width", "rgb_input", "mask_input", "epochs", "lr", "momentum", "batch_size", "patience", "temperature", "projection_dim", "seed"):
         assert getattr(s, name) == getattr(CHANGED, name), name
     assert s.curriculum == (2, 3)
 

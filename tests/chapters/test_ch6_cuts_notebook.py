@@ -75,7 +75,7 @@ def test_saved_tool_model_is_label_free_and_loads(out):
     metrics = json.loads((out / "metrics.json").read_text())
     tool_row = TABLE_6_1[metrics["tool_model_row"] - 1]
     assert "mask" not in tool_row.channels and tuple(models.channels) == tool_row.channels
-    assert models.rgb_input == "differences"  # the smoke profile keeps the CPU default
+    assert models.rgb_input == "differences" and models.mask_input == "differences"  # the smoke profile keeps the CPU defaults
     assert metrics["cut_detection"]["recall"] > 0.9
 
 

@@ -46,6 +46,9 @@ class Ch6CutsParams(ChapterParams):
     rgb_input: Literal["pixels", "differences"] = Field(
         "differences", description="RGB as pixel values (§6.4.1) or as the first frame and frame-to-frame differences"
     )
+    mask_input: Literal["labels", "differences"] = Field(
+        "differences", description="projected labels per frame (§6.4.1) or as the first frame and frame-to-frame differences"
+    )
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
     )
@@ -93,7 +96,7 @@ class Ch6CutsParams(ChapterParams):
 
 
 def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
-    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, ``stem_pool`` and ``rgb_input``, SGD (``lr``, ``momentum``,
+    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, ``stem_pool``, ``rgb_input`` and ``mask_input``, SGD (``lr``, ``momentum``,
     ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
     ``projection_dim``, Fig. 6.3's ``curriculum`` and the ``seed``."""
     from semstruct.methods.cuts.table import CutTrainSettings
@@ -102,6 +105,7 @@ def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
         width=params.width,
         stem_pool=params.stem_pool,
         rgb_input=params.rgb_input,
+        mask_input=params.mask_input,
         epochs=params.epochs,
         lr=params.lr,
         momentum=params.momentum,

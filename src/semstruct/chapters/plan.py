@@ -150,7 +150,8 @@ def _cut_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
     from semstruct.nn.training_run import TrainingRun
 
     torch.manual_seed(0)
-    model = CutModel(("rgb", "flow", "mask"), width=params.width, stem_pool=params.stem_pool, rgb_input=params.rgb_input)
+    model = CutModel(("rgb", "flow", "mask"), width=params.width, stem_pool=params.stem_pool, rgb_input=params.rgb_input,
+                     mask_input=params.mask_input)
     run = TrainingRun("plan_r3d", {}, code=__name__, runtime=replace(runtime, checkpoints=None))
     trained = run.distributed(model)
     optimizer = make_optimizer(params.optimizer, model.parameters(), lr=params.lr, momentum=params.momentum)

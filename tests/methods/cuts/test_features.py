@@ -19,7 +19,7 @@ from semstruct.methods.cuts.features import (
     input_channels,
     make_clip,
     optical_flow,
-    rgb_differences,
+    frame_differences,
 )
 
 
@@ -169,20 +169,20 @@ def test_make_clip_frame_rounding_and_source_window():
     np.testing.assert_array_equal(clip["source"]["labels"].numpy(), labels[4:52])
 
 
-def test_rgb_differences_keep_the_first_frame_and_invert_by_cumulative_sum():
+def test_frame_differences_keep_the_first_frame_and_invert_by_cumulative_sum():
     rgb = torch.rand(2, 3, 5, 4, 4)
-    out = rgb_differences(rgb)
+    out = frame_differences(rgb)
     assert torch.equal(out[:, :, 0], rgb[:, :, 0])
     torch.testing.assert_close(out[:, :, 3], rgb[:, :, 3] - rgb[:, :, 2])
     torch.testing.assert_close(torch.cumsum(out, dim=2), rgb)
-    with pytest.raises(ValueError, match="rgb must be \\[B, 3, T, H, W\\], got shape \\(3, 5, 4, 4\\)"):
-        rgb_differences(rgb[0])
+    with pytest.raises(ValueError, match="clips must be \\[B, C, T, H, W\\], got shape \\(3, 5, 4, 4\\)"):
+        frame_differences(rgb[0])
 
 
 def test_assembly_differences_only_the_rgb_frames():
     rgb, flow = torch.rand(2, 3, 4, 6, 6), torch.rand(2, 2, 4, 6, 6)
     parts = assemble_inputs({"rgb": rgb, "flow": flow}, ("flow", "rgb"), rgb_input="differences")
-    assert torch.equal(parts.dense[:, :3], rgb_differences(rgb)) and torch.equal(parts.dense[:, 3:], flow)
+    assert torch.equal(parts.dense[:, :3], frame_differences(rgb)) and torch.equal(parts.dense[:, 3:], flow)
     assert torch.equal(assemble_inputs({"flow": flow}, ("flow",), rgb_input="differences").dense, flow)
     with pytest.raises(ValueError, match="rgb_input must be one of"):
         assemble_inputs({"rgb": rgb}, ("rgb",), rgb_input="gradients")

@@ -22,11 +22,11 @@ CHANNELS = ("rgb", "flow")
 FPS, SIZE, T = 16.0, 32, 64
 
 
-def _tiny_models(seed=0, channels=CHANNELS, stem_pool=False, rgb_input="pixels"):
+def _tiny_models(seed=0, channels=CHANNELS, stem_pool=False, rgb_input="pixels", mask_input="labels"):
     torch.manual_seed(seed)
-    nets = [CutModel(channels, width=0.125, stem_pool=stem_pool, rgb_input=rgb_input).eval() for _ in range(2)]
+    nets = [CutModel(channels, width=0.125, stem_pool=stem_pool, rgb_input=rgb_input, mask_input=mask_input).eval() for _ in range(2)]
     return CutModels(start=nets[0], end=nets[1], channels=channels, width=0.125, size=SIZE, fps=FPS, stem_pool=stem_pool,
-                     rgb_input=rgb_input)
+                     rgb_input=rgb_input, mask_input=mask_input)
 
 
 @pytest.fixture(scope="module")
@@ -124,16 +124,28 @@ def test_save_load_round_trip(tmp_path, video, stem_pool, rgb_input):
             assert torch.equal(getattr(models, task)(batch), getattr(back, task)(batch))
 
 
-def test_a_file_from_before_rgb_differences_loads_as_pixels(tmp_path):
+def test_label_differences_survive_the_round_trip(tmp_path):
+    models = _tiny_models(channels=("rgb", "mask"), mask_input="differences")
+    for net in (models.start, models.end):
+        net.mask_change_std.fill_(0.25)
+    back = load_cut_models(save_cut_models(tmp_path / "models.pt", models))
+    assert back.mask_input == "differences" and back.end.mask_input == "differences" and float(back.end.mask_change_std) == 0.25
+    batch = {"rgb": torch.rand(2, 3, 16, SIZE, SIZE), "labels": torch.randint(0, 5, (2, 16, SIZE, SIZE))}
+    with torch.no_grad():
+        assert torch.equal(models.start(batch), back.start(batch))
+
+
+def test_a_file_from_before_rgb_and_label_differences_loads_as_pixels_and_labels(tmp_path):
     models = _tiny_models()
     path = save_cut_models(tmp_path / "models.pt", models)
     blob = torch.load(path, weights_only=True)
-    del blob["config"]["rgb_input"]
+    del blob["config"]["rgb_input"], blob["config"]["mask_input"]
     for task in ("start", "end"):
-        del blob[task]["first_frame_mean"], blob[task]["first_frame_std"]
+        del blob[task]["first_frame_mean"], blob[task]["first_frame_std"], blob[task]["mask_change_std"]
     torch.save(blob, path)
     back = load_cut_models(path)
     assert back.rgb_input == "pixels" and back.start.rgb_input == "pixels"
+    assert back.mask_input == "labels" and back.start.mask_input == "labels"
     assert torch.equal(back.start.r3d.fc.weight, models.start.r3d.fc.weight)
 
 

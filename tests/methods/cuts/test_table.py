@@ -9,7 +9,7 @@ from semstruct.methods.cuts.training import MIN_DISTANCE_S
 pytestmark = pytest.mark.trains
 
 #: The settings these tests were sized with: an eighth-width R3D-18 for one epoch, otherwise §6.4.3's optimiser.
-SIZED = {"width": 0.125, "stem_pool": True, "rgb_input": "differences", "epochs": 1, "lr": 0.01, "momentum": 0.9, "optimizer": "sgd", "batch_size": 16, "patience": 3, "temperature": 0.07,
+SIZED = {"width": 0.125, "stem_pool": True, "rgb_input": "differences", "mask_input": "differences", "epochs": 1, "lr": 0.01, "momentum": 0.9, "optimizer": "sgd", "batch_size": 16, "patience": 3, "temperature": 0.07,
          "projection_dim": 64, "curriculum": (1, 2, 4), "seed": 0}
 
 

@@ -216,6 +216,45 @@ def test_the_rgb_input_is_part_of_a_training_s_identity(tmp_path, monkeypatch):
     assert histories["pixels"].train_loss != histories["differences"].train_loss
 
 
+def test_label_differences_follow_the_first_frame_s_projection_at_the_scale_of_the_training_changes():
+    """With ``mask_input="differences"`` the projected labels enter as frame 0's projection, then the change of the
+    projection divided by its standard deviation over the training clips (fixed at the initial weights)."""
+    g = torch.Generator().manual_seed(0)
+    clips = []
+    for _ in range(5):
+        labels = torch.zeros(T, 8, 8, dtype=torch.long)
+        labels[:, 2:6, 2:6] = 1 + int(torch.randint(0, 3, (1,), generator=g))
+        for t in range(T):  # an actor's outline moves one column per frame: a few pixels change label
+            labels[t, :, (t % 8)] = 0
+        clips.append({"labels": labels, "target": 0.0})
+    model = CutModel(("mask",), width=0.125, mask_input="differences")
+    model.fit_input_normalization(clips)
+    batch = collate(clips)
+    with torch.no_grad():
+        projected = model.mask_projection(batch["labels"]).double()  # [B, 3, T, H, W]
+        x = model.inputs(batch).double()
+    changes = projected.diff(dim=2)
+    torch.testing.assert_close(x[:, :, 0], projected[:, :, 0])
+    torch.testing.assert_close(x[:, :, 1:], changes / changes.std(), atol=1e-5, rtol=1e-5)
+    assert 0.0 < float(model.mask_change_std) < 1.0  # sparse changes: standardising scales them up
+    labels_model = CutModel(("mask",), width=0.125)
+    labels_model.load_state_dict(model.state_dict())
+    with torch.no_grad():
+        torch.testing.assert_close(labels_model.inputs(batch).double(), projected)
+    with pytest.raises(ValueError, match="mask_input must be one of \\('labels', 'differences'\\), got 'edges'"):
+        CutModel(("mask",), mask_input="edges")
+
+
+def test_the_mask_input_is_part_of_a_training_s_identity(tmp_path, monkeypatch):
+    monkeypatch.setenv("SEMSTRUCT_CHECKPOINTS", str(tmp_path))
+    clips = [{"labels": torch.randint(0, 3, (T, 8, 8)), "target": float(i % 2)} for i in range(8)]
+    for mask_input in ("labels", "differences"):
+        torch.manual_seed(0)
+        train_classifier(CutModel(("mask",), width=0.125, mask_input=mask_input), clips, clips, epochs=1, lr=LR, batch_size=4,
+                         progress=False)
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("cut_xe-")]) == 2
+
+
 def test_mask_only_model_has_no_dense_statistics():
     model = CutModel(("mask",), width=0.125)
     assert model.dense_mean.numel() == 0

@@ -13,7 +13,8 @@ channels inside :class:`semstruct.methods.cuts.training.CutModel`.
 * :func:`clip_tensor` cuts one clip out of per-frame arrays; :func:`collate` stacks clips
   into a dict batch and :func:`assemble_inputs` concatenates its dense channels into a
   :class:`ClipBatch`, with the RGB frames as pixel values (§6.4.1) or as the first frame
-  followed by frame-to-frame differences (:func:`rgb_differences`, see :data:`RGB_INPUTS`).
+  followed by frame-to-frame differences (:func:`frame_differences`, see :data:`RGB_INPUTS`;
+  :data:`MASK_INPUTS` does the same for the projected labels inside the model).
 
 Label space. The dissertation's Mask R-CNN "has 81 classes": background plus the 80 COCO
 object categories, indexed contiguously (Detectron / Matterport convention). torchvision's
@@ -51,8 +52,9 @@ __all__ = [
     "canonical_channels",
     "collate",
     "ClipBatch",
+    "MASK_INPUTS",
     "RGB_INPUTS",
-    "rgb_differences",
+    "frame_differences",
     "assemble_inputs",
     "input_channels",
 ]
@@ -73,11 +75,20 @@ at 112 × 112 and below land in about [−1, 1], the range of the RGB input."""
 RGB_INPUTS = ("pixels", "differences")
 """How the RGB frames enter the network. ``"pixels"``: the pixel values of §6.4.1.
 ``"differences"``: the first frame, then each frame minus the one before
-(:func:`rgb_differences`), the same information (a cumulative sum gives the pixels back),
+(:func:`frame_differences`), the same information (a cumulative sum gives the pixels back),
 with the static appearance of the shot split from its change. On a few hundred training
 clips an R3D fed pixels fits the shots' appearance and stays at chance on held-out videos,
 where the same network fed differences learns the motion cue (the CPU profiles' choice; the
 ``paper`` profile, at the dissertation's scale, keeps pixels)."""
+
+MASK_INPUTS = ("labels", "differences")
+"""How the projected Mask R-CNN labels enter the network. ``"labels"``: the projection of
+each frame's label map (§6.4.1). ``"differences"``: the projection of the first frame, then
+the :func:`frame_differences` of the projected frames, standardised with the training clips'
+statistics (:class:`~semstruct.methods.cuts.training.CutModel`). Labels change at about one
+pixel in a hundred per frame on the CPU profiles' footage, at the actors' outlines; fed label
+maps, the R3D fits the shots' content and its early-stopped weights stay at chance, as with
+RGB pixels (the CPU profiles use differences; the ``paper`` profile keeps labels)."""
 
 N_COCO_CLASSES = 81
 """Background + the 80 COCO categories, the Mask R-CNN label space of §6.4.1."""
@@ -403,21 +414,21 @@ class ClipBatch:
     labels: torch.Tensor | None
 
 
-def rgb_differences(rgb: torch.Tensor) -> torch.Tensor:
-    """``[B, 3, T, H, W]`` RGB clips → the same shape: frame 0 as it is, frame ``t`` minus frame ``t − 1`` after it.
+def frame_differences(clips: torch.Tensor) -> torch.Tensor:
+    """``[B, C, T, H, W]`` clips (RGB, projected labels) → the same shape: frame 0 as it is, frame ``t`` minus frame ``t − 1`` after it.
 
-    Invertible: ``torch.cumsum(out, dim=2)`` gives ``rgb`` back.
+    Invertible: ``torch.cumsum(out, dim=2)`` gives ``clips`` back.
     """
-    if rgb.dim() != 5:
-        raise ValueError(f"rgb must be [B, 3, T, H, W], got shape {tuple(rgb.shape)}")
-    return torch.cat([rgb[:, :, :1], rgb.diff(dim=2)], dim=2)
+    if clips.dim() != 5:
+        raise ValueError(f"clips must be [B, C, T, H, W], got shape {tuple(clips.shape)}")
+    return torch.cat([clips[:, :, :1], clips.diff(dim=2)], dim=2)
 
 
 def assemble_inputs(batch: Mapping[str, torch.Tensor], channels: Sequence[str], *, rgb_input: str = "pixels") -> ClipBatch:
     """Concatenate the selected dense channels of a dict batch (RGB, then flow) into a :class:`ClipBatch`.
 
     ``rgb_input`` (one of :data:`RGB_INPUTS`) says whether the RGB frames go in as pixel
-    values or as :func:`rgb_differences`. The mask channel is passed on as integer labels;
+    values or as :func:`frame_differences`. The mask channel is passed on as integer labels;
     its projection belongs to the model (:class:`semstruct.methods.cuts.training.CutModel`)
     because it is learned.
     """
@@ -430,7 +441,7 @@ def assemble_inputs(batch: Mapping[str, torch.Tensor], channels: Sequence[str], 
         raise KeyError(f"batch lacks {missing} for channels {channels}")
     dense = [batch[c].float() for c in channels if c in DENSE_CHANNELS]
     if "rgb" in channels and rgb_input == "differences":
-        dense[0] = rgb_differences(dense[0])
+        dense[0] = frame_differences(dense[0])
     return ClipBatch(
         dense=torch.cat(dense, dim=1) if dense else None,
         labels=batch["labels"] if "mask" in channels else None,

@@ -72,6 +72,9 @@ class CutModels:
     rgb_input : str
         how the models read RGB, pixel values or differences
         (:data:`~semstruct.methods.cuts.features.RGB_INPUTS`). Files written without it read pixels.
+    mask_input : str
+        how the models read the projected labels, per frame or as differences
+        (:data:`~semstruct.methods.cuts.features.MASK_INPUTS`). Files written without it read labels.
     seconds, n
         clip length and frames per clip (2 s, 16 frames in §6.4.1).
     """
@@ -87,6 +90,7 @@ class CutModels:
     n: int = 16
     stem_pool: bool = False
     rgb_input: str = "pixels"
+    mask_input: str = "labels"
 
     @property
     def config(self) -> dict:
@@ -98,6 +102,7 @@ class CutModels:
             "flow_method": self.flow_method,
             "stem_pool": self.stem_pool,
             "rgb_input": self.rgb_input,
+            "mask_input": self.mask_input,
             "seconds": self.seconds,
             "n": self.n,
         }
@@ -140,9 +145,10 @@ def load_cut_models(path: str | Path) -> CutModels:
     with checkpoint_contents(path, what):
         for task in ("start", "end"):
             net = CutModel(cfg["channels"], width=cfg["width"], stem_pool=bool(cfg.get("stem_pool", False)),
-                           rgb_input=cfg.get("rgb_input", "pixels"))
+                           rgb_input=cfg.get("rgb_input", "pixels"), mask_input=cfg.get("mask_input", "labels"))
             state = dict(blob[task])
-            for key in ("first_frame_mean", "first_frame_std"):  # files from before RGB differences: pixels need none
+            # files from before RGB and label differences: pixels and labels need none of these
+            for key in ("first_frame_mean", "first_frame_std", "mask_change_std"):
                 state.setdefault(key, net.state_dict()[key])
             net.load_state_dict(state)
             nets.append(net.eval())
@@ -158,6 +164,7 @@ def load_cut_models(path: str | Path) -> CutModels:
         n=int(cfg["n"]),
         stem_pool=bool(cfg.get("stem_pool", False)),
         rgb_input=cfg.get("rgb_input", "pixels"),
+        mask_input=cfg.get("mask_input", "labels"),
     )
 
 

@@ -68,6 +68,7 @@ class CutTrainSettings:
     width: float
     stem_pool: bool
     rgb_input: str
+    mask_input: str
     epochs: int
     lr: float
     momentum: float
@@ -146,7 +147,7 @@ def _train_binary(
     spec: RowSpec, sets: ClipSets, task: str, s: CutTrainSettings, progress: bool
 ) -> tuple[CutModel, TrainHistory | ContrastiveHistory]:
     torch.manual_seed(s.seed)
-    model = CutModel(spec.channels, width=s.width, stem_pool=s.stem_pool, rgb_input=s.rgb_input)
+    model = CutModel(spec.channels, width=s.width, stem_pool=s.stem_pool, rgb_input=s.rgb_input, mask_input=s.mask_input)
     common = _fit_options(s, progress)
     if spec.loss == "xe":
         return train_classifier(model, sets.fit[task], sets.val[task], **common)
@@ -171,7 +172,7 @@ def _check(spec: RowSpec) -> None:
 
 def _train_3way(spec: RowSpec, sets: ClipSets, s: CutTrainSettings, progress: bool) -> tuple[CutModel, TrainHistory]:
     torch.manual_seed(s.seed)
-    model = CutModel(spec.channels, width=s.width, n_outputs=len(THREE_WAY_CLASSES), stem_pool=s.stem_pool, rgb_input=s.rgb_input)
+    model = CutModel(spec.channels, width=s.width, n_outputs=len(THREE_WAY_CLASSES), stem_pool=s.stem_pool, rgb_input=s.rgb_input, mask_input=s.mask_input)
     return train_classifier(
         model,
         three_way_clips(sets.fit["start"], sets.fit["end"]),

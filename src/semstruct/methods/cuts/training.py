@@ -34,6 +34,7 @@ from semstruct.methods.cuts.clip_sampling import random_frame_rate
 from semstruct.methods.cuts.features import (
     CHANNELS,
     DENSE_CHANNELS,
+    MASK_INPUTS,
     MASK_OUT_CHANNELS,
     N_COCO_CLASSES,
     RGB_INPUTS,
@@ -41,6 +42,7 @@ from semstruct.methods.cuts.features import (
     canonical_channels,
     collate,
     expand_source,
+    frame_differences,
     input_channels,
     to_device,
 )
@@ -99,7 +101,8 @@ class CutModel(nn.Module):
     flow and projected mask are concatenated, in that order, into the
     ``3·rgb + 2·flow + 3·mask`` input channels of an :class:`R3D18` (8 for all three).
     ``rgb_input`` is how the RGB frames enter (:data:`~semstruct.methods.cuts.features.RGB_INPUTS`):
-    pixel values, or the first frame and the frame-to-frame differences after it.
+    pixel values, or the first frame and the frame-to-frame differences after it; ``mask_input``
+    (:data:`~semstruct.methods.cuts.features.MASK_INPUTS`) the same for the projected labels.
 
     Shapes:
         ``forward``: dict batch (``"rgb" [B, 3, T, H, W]``, ``"flow" [B, 2, T, H, W]``,
@@ -116,12 +119,16 @@ class CutModel(nn.Module):
         n_classes: int = N_COCO_CLASSES,
         stem_pool: bool = False,
         rgb_input: str = "pixels",
+        mask_input: str = "labels",
     ) -> None:
         super().__init__()
         if rgb_input not in RGB_INPUTS:
             raise ValueError(f"rgb_input must be one of {RGB_INPUTS}, got {rgb_input!r}")
+        if mask_input not in MASK_INPUTS:
+            raise ValueError(f"mask_input must be one of {MASK_INPUTS}, got {mask_input!r}")
         self.channels = canonical_channels(channels)
         self.rgb_input = rgb_input
+        self.mask_input = mask_input
         self.mask_projection = None
         if "mask" in self.channels:
             self.mask_projection = MaskProjection(n_classes, MASK_OUT_CHANNELS)
@@ -135,11 +142,17 @@ class CutModel(nn.Module):
         self.register_buffer("dense_std", torch.ones(n_dense))
         self.register_buffer("first_frame_mean", torch.zeros(DENSE_CHANNELS["rgb"]))
         self.register_buffer("first_frame_std", torch.ones(DENSE_CHANNELS["rgb"]))
+        # with label differences, the scale of the projected changes (one pixel in a hundred changes label).
+        self.register_buffer("mask_change_std", torch.ones(()))
         self.r3d = R3D18(in_channels=input_channels(self.channels), width=width, n_outputs=n_outputs, stem_pool=stem_pool)
 
     @property
     def _split_first_frame(self) -> bool:
         return self.rgb_input == "differences" and "rgb" in self.channels
+
+    @property
+    def _mask_differences(self) -> bool:
+        return self.mask_input == "differences" and self.mask_projection is not None
 
     @torch.no_grad()
     def fit_input_normalization(self, clips: Sequence[Clip], *, max_clips: int = 256) -> None:
@@ -150,12 +163,21 @@ class CutModel(nn.Module):
         each dense channel is standardised with statistics of (the first ``max_clips`` of)
         the training clips, as image models normalise with dataset statistics. With RGB
         differences, the differences and the first frame (pixel values, some ten times
-        larger) are standardised separately. The values are buffers, saved and loaded with
-        the weights.
+        larger) are standardised separately. With label differences, the projected changes
+        are divided by their standard deviation under the projection's initial weights (the
+        projection is learned, so only their scale is fixed, not their mean). The values are
+        buffers, saved and loaded with the weights.
         """
-        if len(self.dense_mean) == 0 or not clips:
+        if not clips:
             return
-        dense = assemble_inputs(collate(list(clips[:max_clips])), self.channels, rgb_input=self.rgb_input).dense
+        parts = assemble_inputs(collate(list(clips[:max_clips])), self.channels, rgb_input=self.rgb_input)
+        if self._mask_differences:
+            changes = frame_differences(self.mask_projection(parts.labels))[:, :, 1:]
+            if changes.shape[2]:
+                self.mask_change_std.copy_(changes.std().clamp(min=1e-6))
+        if parts.dense is None:
+            return
+        dense = parts.dense
         self.dense_mean.copy_(dense.mean(dim=(0, 2, 3, 4)))
         self.dense_std.copy_(dense.std(dim=(0, 2, 3, 4)).clamp(min=1e-6))
         if self._split_first_frame:
@@ -167,7 +189,7 @@ class CutModel(nn.Module):
                 self.dense_std[: DENSE_CHANNELS["rgb"]] = changes.std(dim=(0, 2, 3, 4)).clamp(min=1e-6)
 
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2 (RGB and flow standardised)."""
+        """The concatenated network input ``[B, C, T, H, W]`` of Fig. 6.2 (RGB and flow standardised, then the projected labels)."""
         parts = assemble_inputs(batch, self.channels, rgb_input=self.rgb_input)
         tensors = []
         if parts.dense is not None:
@@ -178,7 +200,11 @@ class CutModel(nn.Module):
                 dense = torch.cat([torch.cat([first, dense[:, :n_rgb, 1:]], dim=2), dense[:, n_rgb:]], dim=1)
             tensors.append(dense)
         if self.mask_projection is not None:
-            tensors.append(self.mask_projection(parts.labels))
+            mask = self.mask_projection(parts.labels)
+            if self._mask_differences:
+                changes = frame_differences(mask)
+                mask = torch.cat([changes[:, :, :1], changes[:, :, 1:] / self.mask_change_std], dim=2)
+            tensors.append(mask)
         return torch.cat(tensors, dim=1)
 
     def embed(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -395,7 +421,8 @@ def train_classifier(
     opt_name, optimizer = optimizer, make_optimizer(optimizer, params, lr=lr, momentum=momentum)
     generator = torch.Generator().manual_seed(seed)
     config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience,
-              "seed": seed, "linear_probe": linear_probe, "rgb_input": model.rgb_input}
+              "seed": seed, "linear_probe": linear_probe, "rgb_input": model.rgb_input,
+              "mask_input": model.mask_input}
     # The key takes the weights before the input statistics are fitted and the clips before the
     # probe embeds them: both are float reductions whose last bits follow the thread count.
     run = TrainingRun("cut_probe" if linear_probe else "cut_xe", config, (train_clips, val_clips), code=__name__)
@@ -599,7 +626,7 @@ def train_contrastive(
     rng = np.random.default_rng(seed)
     config = {"epochs": epochs, "lr": lr, "momentum": momentum, "optimizer": opt_name, "batch_size": batch_size, "patience": patience, "seed": seed,
               "temperature": temperature, "projection_dim": projection_dim, "temporal_augmentation": temporal_augmentation,
-              "rgb_input": model.rgb_input}
+              "rgb_input": model.rgb_input, "mask_input": model.mask_input}
     run = TrainingRun("cut_supcon", config, (_distinct_pools(clips_for, epochs), val_clips), code=__name__)
     run.track(modules={"model": model, "head": head}, optimizers={"sgd": optimizer}, generators={"batches": generator},
               numpy_rngs={"views": rng})
