@@ -120,6 +120,7 @@ profiles:
       take_seconds: 24.0
       n_clips: [3, 4]
       width: 0.125
+      seeds: 1
       epochs: 1
       batch_size: 8
       curriculum: [1]
@@ -247,6 +248,7 @@ profiles:
       width: 1.0
       rgb_input: pixels
       mask_input: labels
+      seeds: 1
       lr: 0.1
       optimizer: sgd
       epochs: 50
@@ -508,6 +510,7 @@ ch6_cuts:
   stem_pool: true
   rgb_input: differences
   mask_input: differences
+  seeds: 2
   workers: 0
   epochs: 6
   patience: 3

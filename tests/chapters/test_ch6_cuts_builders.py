@@ -1,10 +1,12 @@
 """semstruct.chapters.ch6_cuts: every parameter reaches its library setting, and only from there."""
 
 
+from dataclasses import replace
+
 import numpy as np
 from builder_checks import constructed_fields, fields_with_library_defaults
 
-from semstruct.chapters.ch6_cuts import Ch6CutsParams, clip_sets, clips, cut_train_settings
+from semstruct.chapters.ch6_cuts import Ch6CutsParams, clip_sets, clips, cut_train_settings, seed_settings
 from semstruct.methods.cuts.table import ClipSets, CutTrainSettings
 from semstruct.methods.cuts.training import MIN_DISTANCE_S
 
@@ -13,7 +15,7 @@ SETTINGS_CLASSES = ("semstruct.methods.cuts.table:CutTrainSettings",)
 #: Every value differs from its default, so a parameter that does not arrive shows.
 CHANGED = Ch6CutsParams(
     seed=5, width=0.5, epochs=3, lr=0.05, momentum=0.8, batch_size=12, patience=2, temperature=0.1, projection_dim=32,
-    curriculum=[2, 3], negatives_per_cut=2.0, negative_distance_s=1.5, soft_per_cut=2, rgb_input="pixels", mask_input="labels",
+    curriculum=[2, 3], negatives_per_cut=2.0, negative_distance_s=1.5, soft_per_cut=2, rgb_input="pixels", mask_input="labels", seeds=3,
 )
 
 
@@ -28,6 +30,12 @@ def test_cut_train_settings_take_every_parameter():
     for name in ("width", "rgb_input", "mask_input", "epochs", "lr", "momentum", "batch_size", "patience", "temperature", "projection_dim", "seed"):
         assert getattr(s, name) == getattr(CHANGED, name), name
     assert s.curriculum == (2, 3)
+
+
+def test_seed_settings_differ_in_the_seed_alone():
+    first, *others = seed_settings(CHANGED)
+    assert first == cut_train_settings(CHANGED) and [s.seed for s in others] == [6, 7]
+    assert all(replace(s, seed=first.seed) == first for s in others)
 
 
 def test_clips_and_clip_sets_pass_the_sampling_parameters(monkeypatch):

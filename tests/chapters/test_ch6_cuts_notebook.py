@@ -37,18 +37,26 @@ def test_claims_are_decided_by_the_measured_numbers(out):
     }
     # Rows are compared paired on the same test clips: recompute two claims from the per-clip correctness
     # and Table 6.1, through the one significance module.
+    # Every row once per seed: the table is the mean of the trainings, each compared on its own.
     table = pd.read_csv(out / "tables" / "table_6_1.csv", index_col=0)
-    correct = pd.read_csv(out / "tables" / "test_clip_correct.csv", index_col=[0, 1])
+    per_seed = pd.read_csv(out / "tables" / "table_6_1_per_seed.csv", index_col=[0, 1])
+    correct = pd.read_csv(out / "tables" / "test_clip_correct.csv", index_col=[0, 1, 2]).sort_index()
     clips = json.loads((out / "metrics.json").read_text())["clips"]
     names = [s.name for s in TABLE_6_1]
+    seeds = sorted(set(correct.index.get_level_values("seed")))
+    assert seeds == sorted(set(per_seed.index.get_level_values("seed")))
     for task in ("start", "end"):
-        assert len(correct.loc[task]) == clips[f"{task}_test"]
         for name in names:
-            assert correct.loc[task, name].mean() == pytest.approx(table.loc[name, f"{task} test"])
+            per_training = [correct.loc[(s, task), name] for s in seeds]
+            assert all(len(c) == clips[f"{task}_test"] for c in per_training)
+            for s, c in zip(seeds, per_training):
+                assert c.mean() == pytest.approx(per_seed.loc[(s, name), f"{task} test"])
+            assert np.mean([c.mean() for c in per_training]) == pytest.approx(table.loc[name, f"{task} test"])
     for claim, (row, reference) in (("separate_beat_3way", (0, 1)), ("proposed_beats_baseline", (9, 0))):
-        parts = [paired(correct.loc[t, names[row]].to_numpy(float), correct.loc[t, names[reference]].to_numpy(float), "higher")
-                 for t in ("start", "end")]
-        assert claims[claim]["verdict"] == combine(parts), claim
+        verdicts = [combine([paired(correct.loc[(s, t), names[row]].to_numpy(float), correct.loc[(s, t), names[reference]].to_numpy(float),
+                                    "higher") for t in ("start", "end")]) for s in seeds]
+        assert claims[claim]["verdict"] == combine(verdicts, require="unanimous"), claim
+        assert set(claims[claim]["measured"]["effect"]) == {f"seed {s}" for s in seeds}
     assert claims["proposed_beats_baseline"]["paper"] == {"start": {"RGB XE (baseline)": 58.97, "proposed": 87.51},
                                                           "end": {"RGB XE (baseline)": 58.85, "proposed": 79.84}}
     peaks = claims["peaks_agree_with_ground_truth"]

@@ -6,7 +6,7 @@ import json
 import pytest
 import yaml
 
-from semstruct.chapters import CHAPTERS
+from semstruct.chapters import CHAPTERS, PIPELINE_BUDGET_SECONDS
 
 
 @pytest.mark.parametrize("chapter", sorted(CHAPTERS))
@@ -25,3 +25,8 @@ def test_the_notebook_parameters_cell_validates(repo_root, chapter):
     exec("".join(cell["source"]), namespace)
     params = CHAPTERS[chapter].params_model().from_namespace(namespace)
     assert params.model_dump() == {k: namespace[k] for k in params.model_dump()}
+
+
+@pytest.mark.parametrize("profile", sorted(PIPELINE_BUDGET_SECONDS))
+def test_the_chapters_budgets_add_up_to_at_most_the_pipeline_s(profile):
+    assert sum(c.budget_seconds[profile] for c in CHAPTERS.values()) <= PIPELINE_BUDGET_SECONDS[profile]

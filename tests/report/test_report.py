@@ -57,6 +57,22 @@ def test_claim_constructors_derive_verdict_and_measured():
     assert (c.verdict, c.reproduced) == ("inconclusive", None)
 
 
+def test_a_claim_over_trainings_is_decided_only_where_every_training_decides_it_alike():
+    up = paired([1.8, 2.0, 2.2], [0.0, 0.0, 0.0], "higher")
+    down = paired([1.8, 2.0, 2.2], [0.0, 0.0, 0.0], "lower")
+    one = paired([1.0], [0.0], "higher")
+    c = Claim.from_trainings("a", "r", "c", 1, {"seed 0": up, "seed 1": up}, "note", context={"rooms": 3})
+    assert (c.verdict, c.reproduced) == ("reproduced", True)
+    assert c.measured == {"effect": {"seed 0": up.text(), "seed 1": up.text()}, "rooms": 3}
+    # each training's parts combine as in from_comparison: seed 1 is contradicted by its part B
+    c = Claim.from_trainings("b", "r", "c", 1, {"seed 0": {"A": down}, "seed 1": {"A": up, "B": down}})
+    assert (c.verdict, c.reproduced) == ("contradicted", False) and c.measured["seed 1"] == {"A": up.text(), "B": down.text()}
+    for trainings in ({"seed 0": up, "seed 1": one}, {"seed 0": up, "seed 1": down}):
+        assert Claim.from_trainings("c", "r", "c", 1, trainings).verdict == "inconclusive"
+    with pytest.raises(ValueError, match="claim d: no trainings to decide on"):
+        Claim.from_trainings("d", "r", "c", 1, {})
+
+
 def test_read_claims_derives_verdict_of_an_old_ledger(tmp_path):
     old = [{"id": i, "ref": "r", "claim": "c", "paper": 1, "measured": 1, "reproduced": r, "note": ""} for i, r in (("a", True), ("b", False), ("c", None))]
     (tmp_path / "claims.json").write_text(json.dumps(old))

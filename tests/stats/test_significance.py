@@ -162,6 +162,9 @@ def test_combine():
     assert combine(["reproduced", "reproduced", "inconclusive"], require="majority") == "reproduced"
     assert combine(["reproduced", "contradicted", "inconclusive"], require="majority") == "inconclusive"
     assert combine(["reproduced", "contradicted"], require="majority") == "contradicted"
+    assert combine(["contradicted", "contradicted"], require="unanimous") == "contradicted"
+    assert combine(["contradicted", "inconclusive"], require="unanimous") == "inconclusive"  # "all" says contradicted
+    assert combine(["reproduced", "reproduced"], require="unanimous") == "reproduced"
     assert combine([paired([1.9, 2.0, 2.1], [0.0, 0.0, 0.0], 1)]) == "reproduced"
     assert decided(True) == "reproduced" and decided(np.bool_(False)) == "contradicted"
 
@@ -197,7 +200,7 @@ def test_text_reports_interval_and_detectable_effect():
         (lambda: verdict(0.1, -1.0, 1), ValueError, "margin must be a number >= 0"),
         (lambda: combine([]), ValueError, "verdicts is empty"),
         (lambda: combine(["yes"]), ValueError, "verdicts must be among"),
-        (lambda: combine(["reproduced"], require="any"), ValueError, "require must be 'all' or 'majority'"),
+        (lambda: combine(["reproduced"], require="any"), ValueError, "require must be 'all', 'majority' or 'unanimous'"),
         (lambda: decided(1), TypeError, "holds must be a boolean"),
     ],
 )

@@ -68,7 +68,7 @@ CHAPTERS: dict[str, Chapter] = {
             title="Chapter 2 UniPlane: unified plane detection and reconstruction from posed monocular video",
             notebook="notebooks/ch2_uniplane.ipynb",
             params_model=Ch2UniplaneParams,
-            budget_seconds={"smoke": 90.0, "default": 900.0},
+            budget_seconds={"smoke": 90.0, "default": 780.0},
         ),
         Chapter(
             name="ch3_planarnerf",
@@ -96,7 +96,8 @@ CHAPTERS: dict[str, Chapter] = {
             title="Chapter 6 Learning where to cut from edited videos",
             notebook="notebooks/ch6_cuts.ipynb",
             params_model=Ch6CutsParams,
-            budget_seconds={"smoke": 90.0, "default": 720.0},
+            # two trainings of every Table 6.1 row (`seeds`); the budgets together stay within the pipeline's
+            budget_seconds={"smoke": 90.0, "default": 1380.0},
         ),
         Chapter(
             name="ch7_wireframes",

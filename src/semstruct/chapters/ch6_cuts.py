@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
     from semstruct.methods.cuts.table import ClipSets, CutTrainSettings
 
-__all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings", "row_workers"]
+__all__ = ["Ch6CutsParams", "clip_sets", "clips", "cut_train_settings", "row_workers", "seed_settings"]
 
 
 class Ch6CutsParams(ChapterParams):
@@ -48,6 +48,9 @@ class Ch6CutsParams(ChapterParams):
     )
     mask_input: Literal["labels", "differences"] = Field(
         "differences", description="projected labels per frame (§6.4.1) or as the first frame and frame-to-frame differences"
+    )
+    seeds: int = Field(
+        2, ge=1, description="trainings of every Table 6.1 row, with seeds seed, seed + 1, …; a claim is decided where all of them agree"
     )
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
@@ -117,6 +120,14 @@ def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
         curriculum=tuple(params.curriculum),
         seed=params.seed,
     )
+
+
+def seed_settings(params: Ch6CutsParams) -> list[CutTrainSettings]:
+    """:func:`cut_train_settings` once per training of Table 6.1: ``seeds`` of them, with seeds ``seed``, ``seed + 1``, …"""
+    from dataclasses import replace
+
+    first = cut_train_settings(params)
+    return [replace(first, seed=params.seed + k) for k in range(params.seeds)]
 
 
 def row_workers(params: Ch6CutsParams) -> int:

@@ -144,6 +144,35 @@ class Claim:
         return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict, sizing)
 
     @classmethod
+    def from_trainings(
+        cls,
+        id: str,
+        ref: str,
+        claim: str,
+        paper: Any,
+        trainings: Mapping[str, Comparison | Mapping[str, Comparison | str]],
+        note: str = "",
+        context: Mapping[str, Any] | None = None,
+        require: str = "all",
+    ) -> Claim:
+        """A claim measured once per training (seed): decided only where every training decides it alike.
+
+        Each training's comparison (or parts, combined with ``require``) gives that training's
+        verdict, as :meth:`from_comparison` would; the claim's verdict is theirs when they all
+        agree and inconclusive otherwise (:func:`semstruct.stats.combine` with
+        ``"unanimous"``). An interval over test samples does not cover the spread between
+        trainings, so a verdict one training reaches and another does not was never decided.
+        ``measured`` is ``{training: that training's effects}`` (beside ``context``).
+        """
+        if not trainings:
+            raise ValueError(f"claim {id}: no trainings to decide on")
+        each = {name: cls.from_comparison(id, ref, claim, paper, comparison, require=require) for name, comparison in trainings.items()}
+        verdict = combine([c.verdict for c in each.values()], require="unanimous")
+        effects = {name: c.measured for name, c in each.items()}
+        measured = effects if context is None else {"effect": effects, **context}
+        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict)
+
+    @classmethod
     def from_property(cls, id: str, ref: str, claim: str, paper: Any, measured: Any, holds: bool, note: str) -> Claim:
         """A claim that is not a statistical comparison: reproduced if ``holds``, else contradicted.
 

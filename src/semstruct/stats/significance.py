@@ -461,18 +461,20 @@ def bootstrap(statistic: Callable[..., float], *samples, direction: int | str, z
     return Comparison(effect, low, high, (high - low) / 2, n, d, _interval_verdict(low, high, d), "bootstrap", z)
 
 
-def combine(verdicts: Sequence[str | Comparison], require: Literal["all", "majority"] = "all") -> Verdict:
+def combine(verdicts: Sequence[str | Comparison], require: Literal["all", "majority", "unanimous"] = "all") -> Verdict:
     """One verdict for a claim made of several comparisons.
 
     Parameters
     ----------
     verdicts : sequence of str or Comparison
         The parts' verdicts.
-    require : {"all", "majority"}
+    require : {"all", "majority", "unanimous"}
         ``"all"``: reproduced when every part is, contradicted when any part is, else
         inconclusive. ``"majority"``: reproduced when more than half the parts are,
         contradicted when at least half are contradicted (a majority can then no longer
-        hold), else inconclusive.
+        hold), else inconclusive. ``"unanimous"``: the parts' common verdict when they
+        all agree, else inconclusive (the rule for repeated trainings of one experiment:
+        a verdict one training reaches and another does not was never decided).
 
     Returns
     -------
@@ -490,7 +492,9 @@ def combine(verdicts: Sequence[str | Comparison], require: Literal["all", "major
         return "reproduced" if n_yes == len(values) else "contradicted" if n_no else "inconclusive"
     if require == "majority":
         return "reproduced" if n_yes > len(values) / 2 else "contradicted" if n_no >= len(values) / 2 else "inconclusive"
-    raise ValueError(f"require must be 'all' or 'majority', got {require!r}")
+    if require == "unanimous":
+        return values[0] if len(set(values)) == 1 else "inconclusive"
+    raise ValueError(f"require must be 'all', 'majority' or 'unanimous', got {require!r}")
 
 
 def decided(holds: bool) -> Verdict:
