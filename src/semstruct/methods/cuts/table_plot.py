@@ -11,13 +11,17 @@ from matplotlib.figure import Figure
 __all__ = ["plot_table_6_1"]
 
 
-def plot_table_6_1(table: pd.DataFrame, references: Mapping[str, Mapping[str, float]]) -> Figure:
+def plot_table_6_1(
+    table: pd.DataFrame, references: Mapping[str, Mapping[str, float]], per_seed: pd.DataFrame | None = None
+) -> Figure:
     """One panel per task: a bar per row for its test accuracy, a dot for its train accuracy.
 
     ``table`` has one row per Table 6.1 row and columns ``"<task> train"``, ``"<task> test"``
     (start, end). ``references`` maps a reference's name to its ``{"<task> test": accuracy}``
     values (the motion-statistics regression, the hidden-suitability ceiling), drawn as
-    vertical lines beside chance (0.5).
+    vertical lines beside chance (0.5). ``per_seed`` (index ``(seed, row)``, the same
+    columns), when it holds more than one seed, adds each training's test accuracy as a tick
+    on its row's bar (``table`` is then their mean).
     """
     tasks = ("start", "end")
     for task in tasks:
@@ -32,6 +36,10 @@ def plot_table_6_1(table: pd.DataFrame, references: Mapping[str, Mapping[str, fl
     for ax, task in zip(axes, tasks):
         ax.barh(y, table[f"{task} test"], color="tab:blue", alpha=0.7, label="test")
         ax.plot(table[f"{task} train"], y, "o", color="tab:orange", ms=5, label="train")
+        seeds = [] if per_seed is None else sorted(set(per_seed.index.get_level_values(0)))
+        for k, s in enumerate(seeds if len(seeds) > 1 else []):
+            ax.plot(per_seed.xs(s, level=0)[f"{task} test"].reindex(table.index), y, "|", color="black", ms=9, mew=1.2,
+                    label="test, each seed" if k == 0 else None)
         ax.axvline(0.5, color="black", lw=0.8, label="chance")
         for (name, values), ls in zip(references.items(), styles):
             if f"{task} test" in values:
