@@ -99,8 +99,8 @@ class Ch6CutsParams(ChapterParams):
 
 
 def cut_train_settings(params: Ch6CutsParams) -> CutTrainSettings:
-    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, ``stem_pool``, ``rgb_input`` and ``mask_input``, SGD (``lr``, ``momentum``,
-    ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
+    """The optimisation every row of Table 6.1 shares (§6.4.3): R3D-18 ``width``, ``stem_pool``, ``rgb_input``
+    and ``mask_input``, SGD (``lr``, ``momentum``, ``batch_size``), ``epochs`` with early stopping after ``patience``, Eq. (6.1)'s ``temperature`` and
     ``projection_dim``, Fig. 6.3's ``curriculum`` and the ``seed``."""
     from semstruct.methods.cuts.table import CutTrainSettings
 

@@ -175,8 +175,8 @@ def _cut_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:
     clips = cuts * (1 + params.negatives_per_cut + 2 * params.soft_per_cut)
     steps_per_row = math.ceil(clips / b) * params.epochs * len(TASKS)
     passes = sum(2 if spec.loss == "ct" else 1 for spec in TABLE_6_1)
-    return [TrainingProbe("ch6_cuts", f"Table 6.1: {len(TABLE_6_1)} rows × {len(TASKS)} tasks × {params.seeds} seed(s) (R3D width {params.width})",
-                          steps_per_row * passes * params.seeds, seconds, _peak_memory_mb(device), tuple(losses), device)]
+    what = f"Table 6.1: {len(TABLE_6_1)} rows × {len(TASKS)} tasks × {params.seeds} seed(s) (R3D width {params.width})"
+    return [TrainingProbe("ch6_cuts", what, steps_per_row * passes * params.seeds, seconds, _peak_memory_mb(device), tuple(losses), device)]
 
 
 def _uniplane_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProbe]:

@@ -219,6 +219,7 @@ def test_the_rgb_input_is_part_of_a_training_s_identity(tmp_path, monkeypatch):
 def test_label_differences_follow_the_first_frame_s_projection_at_the_scale_of_the_training_changes():
     """With ``mask_input="differences"`` the projected labels enter as frame 0's projection, then the change of the
     projection divided by its standard deviation over the training clips (fixed at the initial weights)."""
+    torch.manual_seed(0)  # the projection's initial weights
     g = torch.Generator().manual_seed(0)
     clips = []
     for _ in range(5):

@@ -172,7 +172,8 @@ def _check(spec: RowSpec) -> None:
 
 def _train_3way(spec: RowSpec, sets: ClipSets, s: CutTrainSettings, progress: bool) -> tuple[CutModel, TrainHistory]:
     torch.manual_seed(s.seed)
-    model = CutModel(spec.channels, width=s.width, n_outputs=len(THREE_WAY_CLASSES), stem_pool=s.stem_pool, rgb_input=s.rgb_input, mask_input=s.mask_input)
+    model = CutModel(spec.channels, width=s.width, n_outputs=len(THREE_WAY_CLASSES), stem_pool=s.stem_pool, rgb_input=s.rgb_input,
+                     mask_input=s.mask_input)
     return train_classifier(
         model,
         three_way_clips(sets.fit["start"], sets.fit["end"]),
