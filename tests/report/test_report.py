@@ -73,6 +73,18 @@ def test_a_claim_over_trainings_is_decided_only_where_every_training_decides_it_
         Claim.from_trainings("d", "r", "c", 1, {})
 
 
+def test_a_claim_over_trainings_sizes_each_training_against_the_paper_effect():
+    small = paired([0.1, -0.1, 0.2, 0.0], 0.0, "higher")
+    tight = paired([0.3, 0.31, 0.29], 0.0, "higher")
+    c = Claim.from_trainings("s", "r", "c", 1, {"seed 0": {"set A": small, "set B": tight}, "seed 1": {"set A": tight, "set B": tight}},
+                             paper_effect={"set A": 0.5, "set B": 0.3})
+    assert set(c.sizing) == {"seed 0 set A", "seed 0 set B", "seed 1 set A", "seed 1 set B"}
+    assert c.sizing["seed 0 set A"] == Claim.from_comparison("x", "r", "c", 1, {"set A": small}, paper_effect={"set A": 0.5}).sizing["set A"]
+    one = Claim.from_trainings("t", "r", "c", 1, {"seed 0": small}, paper_effect=0.05)
+    assert set(one.sizing) == {"seed 0"} and one.sizing["seed 0"]["units"] == 4
+    assert Claim.from_trainings("u", "r", "c", 1, {"seed 0": small}).sizing is None
+
+
 def test_read_claims_derives_verdict_of_an_old_ledger(tmp_path):
     old = [{"id": i, "ref": "r", "claim": "c", "paper": 1, "measured": 1, "reproduced": r, "note": ""} for i, r in (("a", True), ("b", False), ("c", None))]
     (tmp_path / "claims.json").write_text(json.dumps(old))

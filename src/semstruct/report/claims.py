@@ -154,6 +154,7 @@ class Claim:
         note: str = "",
         context: Mapping[str, Any] | None = None,
         require: str = "all",
+        paper_effect: float | Mapping[str, float] | None = None,
     ) -> Claim:
         """A claim measured once per training (seed): decided only where every training decides it alike.
 
@@ -162,15 +163,19 @@ class Claim:
         agree and inconclusive otherwise (:func:`semstruct.stats.combine` with
         ``"unanimous"``). An interval over test samples does not cover the spread between
         trainings, so a verdict one training reaches and another does not was never decided.
-        ``measured`` is ``{training: that training's effects}`` (beside ``context``).
+        ``measured`` is ``{training: that training's effects}`` (beside ``context``). With
+        ``paper_effect`` (as for :meth:`from_comparison`), :attr:`sizing` has each training's
+        parts under ``"<training> <part>"`` (``"<training>"`` for a single comparison).
         """
         if not trainings:
             raise ValueError(f"claim {id}: no trainings to decide on")
-        each = {name: cls.from_comparison(id, ref, claim, paper, comparison, require=require) for name, comparison in trainings.items()}
+        each = {name: cls.from_comparison(id, ref, claim, paper, comparison, require=require, paper_effect=paper_effect)
+                for name, comparison in trainings.items()}
         verdict = combine([c.verdict for c in each.values()], require="unanimous")
         effects = {name: c.measured for name, c in each.items()}
         measured = effects if context is None else {"effect": effects, **context}
-        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict)
+        sizing = None if paper_effect is None else {f"{name} {part}".strip(): size for name, c in each.items() for part, size in c.sizing.items()}
+        return cls(id, ref, claim, paper, measured, verdict == "reproduced", note, verdict, sizing)
 
     @classmethod
     def from_property(cls, id: str, ref: str, claim: str, paper: Any, measured: Any, holds: bool, note: str) -> Claim:
