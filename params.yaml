@@ -22,6 +22,7 @@ profiles:
       max_fragments: 2
       n_queries: 16
       epochs: 2
+      seeds: 1
       sweep_depths: 24
       texture_rooms: 1
       texture_steps: 10
@@ -153,6 +154,7 @@ profiles:
       n_queries: 100
       epochs: 50
       lr: 0.001
+      seeds: 1
       texture_rooms: 100
       texture_steps: 500
       texture_resolution: 256
@@ -279,6 +281,7 @@ ch2_uniplane:
   decoder_layers: 2
   epochs: 12
   lr: 0.002
+  seeds: 2
   mnasnet_weights: null
   occupancy_threshold: 0.5
   class_threshold: 0.5

@@ -9,6 +9,7 @@ from semstruct.chapters.ch2_uniplane import (
     Ch2UniplaneParams,
     inference_settings,
     model_variants,
+    training_seeds,
     uniplane_config,
     uniplane_train_settings,
 )
@@ -26,7 +27,7 @@ SETTINGS_CLASSES = (
 CHANGED = Ch2UniplaneParams(
     alpha=0.75, feature_channels=8, trunk_width=24, trunk_layers=2, embed_dim=16, n_queries=20, decoder_layers=3, epochs=4,
     lr=0.004, occupancy_threshold=0.4, class_threshold=0.6, mask_threshold=0.3, plane_params="fit", ransac_threshold=0.2,
-    sweep_depths=12,
+    sweep_depths=12, seed=5, seeds=3,
 )
 
 
@@ -68,6 +69,11 @@ def test_train_settings_take_epochs_lr_and_the_backbone(tmp_path):
     assert isinstance(s, UniPlaneTrainSettings)
     assert (s.config, s.epochs, s.lr, s.backbone_weights) == (cfg, 4, 0.004, str(weights))
     assert uniplane_train_settings(CHANGED, cfg).backbone_weights is None
+
+
+def test_training_seeds_count_up_from_the_seed():
+    assert training_seeds(CHANGED) == [5, 6, 7]
+    assert training_seeds(Ch2UniplaneParams(seed=2, seeds=1)) == [2]
 
 
 def test_the_library_classes_are_keyword_only():

@@ -48,23 +48,34 @@ def test_claims_are_decided_from_the_tables(out):
     for s in ("A", "B"):
         measured = claims["fscore_vs_planarrecon"]["measured"][f"set {s}"]
         assert measured["UniPlane"] == pytest.approx(summary.loc[(s, "UniPlane"), "fscore"], abs=1e-3)
-    # the tracking verdict, recomputed from the per-room results: paired F1 gain beyond its 95 % Student-t margin,
-    # or untested when neither tracking gave a plane anywhere (two empty reconstructions have nothing to compare)
+    # the tracking verdict, recomputed from the per-room results of each seed: paired F1 gain beyond its 95 % Student-t
+    # margin, decided where every seed decides it alike, or untested when neither tracking gave a plane anywhere in a seed
     per_room = pd.read_csv(out / "plots" / "per_room_results.csv")
-    rooms = per_room.pivot_table(index=["set", "room"], columns="method", values="fscore")
-    gain = rooms["UniPlane"] - rooms["UniPlane w/ heuristic tracking"]
-    planes = per_room.groupby("method").planes.sum()
+    seeds = sorted(per_room.seed.unique())
+    assert seeds == list(range(json.loads((out / "run.json").read_text())["params"]["seeds"]))
     tracking = claims["query_tracking_beats_heuristic"]
-    if planes["UniPlane"] == 0 and planes["UniPlane w/ heuristic tracking"] == 0:
+    verdicts = []
+    for s in seeds:
+        rows = per_room[per_room.seed == s]
+        planes = rows.groupby("method").planes.sum()
+        if planes["UniPlane"] == 0 and planes["UniPlane w/ heuristic tracking"] == 0:
+            verdicts.append(None)
+            continue
+        rooms = rows.pivot_table(index=["set", "room"], columns="method", values="fscore")
+        gain = rooms["UniPlane"] - rooms["UniPlane w/ heuristic tracking"]
+        margin = t_dist.ppf(0.975, len(gain) - 1) * sem(gain) if len(gain) > 1 else float("inf")
+        verdicts.append("reproduced" if gain.mean() > margin else "contradicted" if gain.mean() < -margin else "inconclusive")
+        assert f"{gain.mean():+.3f}" in tracking["measured"]["effect"][f"seed {s}"]
+    if None in verdicts:
         assert tracking["reproduced"] is None and tracking["verdict"] == "inconclusive"
     else:
-        margin = t_dist.ppf(0.975, len(gain) - 1) * sem(gain) if len(gain) > 1 else float("inf")
-        expected = "reproduced" if gain.mean() > margin else "contradicted" if gain.mean() < -margin else "inconclusive"
-        assert tracking["verdict"] == expected
-        assert f"{gain.mean():+.3f}" in tracking["measured"]["effect"]
-    # a claim whose table gives the effect in these units records whether these rooms could detect it
+        assert tracking["verdict"] == (verdicts[0] if len(set(verdicts)) == 1 else "inconclusive")
+    # the plane-sweep row learns nothing: its one reconstruction stands for every seed
+    peac = per_room[per_room.method == "Plane sweep + PEAC"].set_index(["seed", "set", "room"]).fscore
+    assert all((peac.loc[s] == peac.loc[seeds[0]]).all() for s in seeds)
+    # a claim whose table gives the effect in these units records, per seed, whether these rooms could detect it
     sizing = claims["fscore_vs_planarrecon"]["sizing"]
-    assert sizing["set A"]["paper_effect"] == pytest.approx(0.046) and sizing["set B"]["paper_effect"] == pytest.approx(0.040)
+    assert sizing["seed 0 set A"]["paper_effect"] == pytest.approx(0.046) and sizing["seed 0 set B"]["paper_effect"] == pytest.approx(0.040)
     # the rendering loss is scored on keyframes the charts were not fitted to
     textured = pd.read_csv(out / "tables" / "textured_planes.csv") if (out / "tables" / "textured_planes.csv").exists() else None
     if textured is not None and len(textured):

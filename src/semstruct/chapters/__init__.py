@@ -68,28 +68,29 @@ CHAPTERS: dict[str, Chapter] = {
             title="Chapter 2 UniPlane: unified plane detection and reconstruction from posed monocular video",
             notebook="notebooks/ch2_uniplane.ipynb",
             params_model=Ch2UniplaneParams,
-            budget_seconds={"smoke": 90.0, "default": 780.0},
+            # two trainings of the four networks (`seeds`)
+            budget_seconds={"smoke": 90.0, "default": 1120.0},
         ),
         Chapter(
             name="ch3_planarnerf",
             title="Chapter 3 PlanarNeRF: online learning of planar primitives with neural fields",
             notebook="notebooks/ch3_planarnerf.ipynb",
             params_model=Ch3PlanarnerfParams,
-            budget_seconds={"smoke": 90.0, "default": 900.0},
+            budget_seconds={"smoke": 90.0, "default": 800.0},
         ),
         Chapter(
             name="ch4_orientdream",
             title="Chapter 4 OrientDream: orientation-conditioned diffusion and text-to-3D",
             notebook="notebooks/ch4_orientdream.ipynb",
             params_model=Ch4OrientdreamParams,
-            budget_seconds={"smoke": 90.0, "default": 900.0},
+            budget_seconds={"smoke": 90.0, "default": 830.0},
         ),
         Chapter(
             name="ch5_ea3d",
             title="Chapter 5 EA3D: edit anything for 3D objects",
             notebook="notebooks/ch5_ea3d.ipynb",
             params_model=Ch5Ea3dParams,
-            budget_seconds={"smoke": 90.0, "default": 720.0},
+            budget_seconds={"smoke": 90.0, "default": 620.0},
         ),
         Chapter(
             name="ch6_cuts",
@@ -111,7 +112,7 @@ CHAPTERS: dict[str, Chapter] = {
             title="§7.1 OminiPlane: reconstructing planes from single view, sparse view and monocular video",
             notebook="notebooks/ch7_omniplane.ipynb",
             params_model=Ch7OminiplaneParams,
-            budget_seconds={"smoke": 60.0, "default": 480.0},
+            budget_seconds={"smoke": 60.0, "default": 410.0},
         ),
     )
 }

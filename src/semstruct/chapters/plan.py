@@ -198,8 +198,9 @@ def _uniplane_probes(params: Any, runtime: Any, steps: int) -> list[TrainingProb
     torch.manual_seed(0)
     net, history = train_uniplane([room], settings, seed=params.seed, progress=False)
     device = str(next(net.parameters()).device)
-    total = params.epochs * params.n_train_rooms * per_room * len(variants)
-    return [TrainingProbe("ch2_uniplane", f"{len(variants)} networks of Table 2.3 ({per_room} fragments per room, UniPlane's step)",
+    total = params.epochs * params.n_train_rooms * per_room * len(variants) * params.seeds
+    what = f"{len(variants)} networks of Table 2.3 × {params.seeds} seed(s) ({per_room} fragments per room, UniPlane's step)"
+    return [TrainingProbe("ch2_uniplane", what,
                           total, float(np.median(history.s_per_step.iloc[1:])), _peak_memory_mb(device), tuple(history.loss), device)]
 
 
