@@ -9,7 +9,6 @@ from semstruct.chapters.ch2_uniplane import (
     Ch2UniplaneParams,
     inference_settings,
     model_variants,
-    training_seeds,
     uniplane_config,
     uniplane_train_settings,
 )
@@ -69,11 +68,6 @@ def test_train_settings_take_epochs_lr_and_the_backbone(tmp_path):
     assert isinstance(s, UniPlaneTrainSettings)
     assert (s.config, s.epochs, s.lr, s.backbone_weights) == (cfg, 4, 0.004, str(weights))
     assert uniplane_train_settings(CHANGED, cfg).backbone_weights is None
-
-
-def test_training_seeds_count_up_from_the_seed():
-    assert training_seeds(CHANGED) == [5, 6, 7]
-    assert training_seeds(Ch2UniplaneParams(seed=2, seeds=1)) == [2]
 
 
 def test_the_library_classes_are_keyword_only():

@@ -52,7 +52,8 @@ def test_claims_are_decided_from_the_tables(out):
     # margin, decided where every seed decides it alike, or untested when neither tracking gave a plane anywhere in a seed
     per_room = pd.read_csv(out / "plots" / "per_room_results.csv")
     seeds = sorted(per_room.seed.unique())
-    assert seeds == list(range(json.loads((out / "run.json").read_text())["params"]["seeds"]))
+    params = json.loads((out / "run.json").read_text())["params"]
+    assert seeds == list(range(params["seed"], params["seed"] + params["seeds"]))
     tracking = claims["query_tracking_beats_heuristic"]
     verdicts = []
     for s in seeds:

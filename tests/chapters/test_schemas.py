@@ -7,6 +7,9 @@ import pytest
 import yaml
 
 from semstruct.chapters import CHAPTERS, PIPELINE_BUDGET_SECONDS
+from semstruct.chapters.ch2_uniplane import Ch2UniplaneParams
+from semstruct.chapters.ch6_cuts import Ch6CutsParams
+from semstruct.chapters.schema import training_seeds
 
 
 @pytest.mark.parametrize("chapter", sorted(CHAPTERS))
@@ -30,3 +33,10 @@ def test_the_notebook_parameters_cell_validates(repo_root, chapter):
 @pytest.mark.parametrize("profile", sorted(PIPELINE_BUDGET_SECONDS))
 def test_the_chapters_budgets_add_up_to_at_most_the_pipeline_s(profile):
     assert sum(c.budget_seconds[profile] for c in CHAPTERS.values()) <= PIPELINE_BUDGET_SECONDS[profile]
+
+
+def test_training_seeds_count_up_from_the_seed():
+    assert training_seeds(Ch2UniplaneParams(seed=5, seeds=3)) == [5, 6, 7]
+    assert training_seeds(Ch6CutsParams(seed=2, seeds=1)) == [2]
+    with pytest.raises(ValueError, match="seeds\n  Input should be greater than or equal to 1"):
+        Ch2UniplaneParams(seeds=0)

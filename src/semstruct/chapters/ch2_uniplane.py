@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING, Literal
 from pydantic import Field
 
 from semstruct.chapters.real_scene_params import RealSceneDir
-from semstruct.chapters.schema import ChapterParams, ExistingFile, Probability
+from semstruct.chapters.schema import ChapterParams, ExistingFile, Probability, Seeds
 
 if TYPE_CHECKING:
     from semstruct.methods.uniplane.comparison import InferenceSettings
     from semstruct.methods.uniplane.network import UniPlaneConfig
     from semstruct.methods.uniplane.training import UniPlaneTrainSettings
 
-__all__ = ["MODEL_VARIANTS", "Ch2UniplaneParams", "inference_settings", "model_variants", "training_seeds", "uniplane_config", "uniplane_train_settings"]
+__all__ = ["MODEL_VARIANTS", "Ch2UniplaneParams", "inference_settings", "model_variants", "uniplane_config", "uniplane_train_settings"]
 
 #: Table 2.3's four networks: name -> (use_queries, use_std).
 MODEL_VARIANTS = {
@@ -46,9 +46,7 @@ class Ch2UniplaneParams(ChapterParams):
     decoder_layers: int = Field(2, ge=1)
     epochs: int = Field(12, ge=1)
     lr: float = Field(2e-3, gt=0.0)
-    seeds: int = Field(
-        2, ge=1, description="trainings of the four networks, with seeds seed, seed + 1, …; a claim is decided where all of them agree"
-    )
+    seeds: Seeds = 2
     mnasnet_weights: ExistingFile | None = Field(None, description="local torchvision MnasNet state dict to start the 2D backbone from")
     occupancy_threshold: Probability = 0.5
     class_threshold: Probability = 0.5
@@ -116,10 +114,3 @@ def uniplane_train_settings(params: Ch2UniplaneParams, config: UniPlaneConfig) -
 
     return UniPlaneTrainSettings(config=config, epochs=params.epochs, lr=params.lr, backbone_weights=params.mnasnet_weights)
 
-
-def training_seeds(params: Ch2UniplaneParams) -> list[int]:
-    """The seeds of the trainings of Table 2.3's networks: ``seeds`` of them, ``seed``, ``seed + 1``, …
-
-    A seed sets the networks' initial weights and the order of the rooms; the rooms themselves
-    come from ``seed`` alone, so every training is scored on the same validation sets."""
-    return [params.seed + k for k in range(params.seeds)]

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from semstruct.chapters.schema import ChapterParams, Probability
+from semstruct.chapters.schema import ChapterParams, Probability, Seeds, training_seeds
 
 if TYPE_CHECKING:
     import numpy as np
@@ -49,9 +49,7 @@ class Ch6CutsParams(ChapterParams):
     mask_input: Literal["labels", "differences"] = Field(
         "differences", description="projected labels per frame (§6.4.1) or as the first frame and frame-to-frame differences"
     )
-    seeds: int = Field(
-        2, ge=1, description="trainings of every Table 6.1 row, with seeds seed, seed + 1, …; a claim is decided where all of them agree"
-    )
+    seeds: Seeds = 2
     workers: int = Field(
         0, ge=0, description="processes training Table 6.1's models side by side, one torch thread each; 0: one per CPU core"
     )
@@ -127,7 +125,7 @@ def seed_settings(params: Ch6CutsParams) -> list[CutTrainSettings]:
     from dataclasses import replace
 
     first = cut_train_settings(params)
-    return [replace(first, seed=params.seed + k) for k in range(params.seeds)]
+    return [replace(first, seed=seed) for seed in training_seeds(params)]
 
 
 def row_workers(params: Ch6CutsParams) -> int:

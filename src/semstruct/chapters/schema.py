@@ -8,9 +8,10 @@ from typing import Annotated, Any, Self
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo
 
-__all__ = ["ChapterParams", "ExistingDir", "ExistingFile", "Probability"]
+__all__ = ["ChapterParams", "ExistingDir", "ExistingFile", "Probability", "Seeds", "training_seeds"]
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+Seeds = Annotated[int, Field(ge=1, description="trainings of the chapter's networks, with seeds seed, seed + 1, …; a claim is decided where all of them agree")]
 
 
 def _resolve(value: str, info: ValidationInfo) -> Path:
@@ -66,3 +67,12 @@ class ChapterParams(BaseModel):
         """
         values = {name: namespace[name] for name in cls.model_fields if name in namespace}
         return cls.model_validate(values, context=None if root is None else {"root": Path(root)})
+
+
+def training_seeds(params: ChapterParams) -> list[int]:
+    """The seeds of a chapter's repeated trainings: ``params.seeds`` of them, ``seed``, ``seed + 1``, …
+
+    For a chapter whose schema has ``seeds`` (:data:`Seeds`). A seed sets the networks' initial
+    weights and the order of their training data; the chapter's data come from ``seed`` alone, so
+    every training is scored on the same samples."""
+    return [params.seed + k for k in range(params.seeds)]
